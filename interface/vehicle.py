@@ -1,0 +1,69 @@
+"""The vehicle parameter file: defaults from vehicles/reference.toml, overrides from a scenario."""
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from .config import DEFAULT_VEHICLE, ConfigError, check_range, load_toml, merge_overrides
+
+SECTIONS = ("vehicle", "sensors", "solver")
+INTEGRATORS = ("GeneralizedAlpha", "ExplicitMidpoint", "RK44")
+
+# Physical ranges; every key not listed here must be a finite number >= 0.
+_RANGES: dict[str, tuple[float | None, float | None]] = {
+    "vehicle.wheel_radius": (0.02, 1.0),
+    "vehicle.axle_spacing": (0.1, 5.0),
+    "vehicle.track": (0.1, 5.0),
+    "vehicle.bend_min_deg": (-180.0, 0.0),
+    "vehicle.bend_max_deg": (0.0, 180.0),
+    "sensors.range_1_mount_x": (None, None),
+    "sensors.range_2_mount_x": (None, None),
+    "sensors.range_3_mount_x": (None, None),
+    "sensors.range_1_angle_deg": (0.0, 90.0),
+    "sensors.range_2_angle_deg": (0.0, 90.0),
+    "sensors.range_3_angle_deg": (0.0, 90.0),
+    "sensors.range_max": (0.1, 100.0),
+    "sensors.range_dropout": (0.0, 1.0),
+    "solver.step_size": (1e-5, 0.01),
+    "solver.spectral_radius": (0.0, 1.0),
+    "solver.contact_stiffness": (1e3, 1e9),
+    "solver.friction_proportional_zone": (1e-5, 1.0),
+}
+_POSITIVE = {"vehicle.wheel_radius", "vehicle.wheel_width", "vehicle.wheel_mass", "vehicle.module_mass",
+             "vehicle.module_length", "vehicle.module_height", "vehicle.module_width", "vehicle.extension_max"}
+
+
+def load_vehicle(path: str | Path = DEFAULT_VEHICLE, overrides: Mapping[str, Any] | None = None,
+                 overrides_source: str | Path = "<overrides>") -> dict[str, dict[str, Any]]:
+    """The parameter tables {'vehicle', 'sensors', 'solver'} of `path`, with `overrides`
+    (tables of the same names, as a scenario holds them) applied and checked."""
+    raw = load_toml(path)
+    for section in raw:
+        if section not in SECTIONS:
+            raise ConfigError(path, section, f"unknown table (expected {', '.join(SECTIONS)})")
+    for section in SECTIONS:
+        if section not in raw:
+            raise ConfigError(path, section, "missing table")
+    params = raw
+    if overrides:
+        present = {k: v for k, v in overrides.items() if k in SECTIONS}
+        params = merge_overrides(raw, present, overrides_source)
+        validate_vehicle(params, overrides_source)
+    validate_vehicle(params, path)
+    return params
+
+
+def validate_vehicle(params: Mapping[str, Mapping[str, Any]], source: str | Path) -> None:
+    for section in SECTIONS:
+        for key, value in params[section].items():
+            dotted = f"{section}.{key}"
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                continue
+            low, high = _RANGES.get(dotted, (0.0, None))
+            check_range(value, low, high, source, dotted)
+            if dotted in _POSITIVE and value <= 0:
+                raise ConfigError(source, dotted, f"must be > 0, got {value!r}")
+    integrator = params["solver"].get("integrator")
+    if integrator not in INTEGRATORS:
+        raise ConfigError(source, "solver.integrator", f"expected one of {', '.join(INTEGRATORS)}, got {integrator!r}")
