@@ -1,0 +1,123 @@
+"""One run of a scenario: the job behind `python -m cosim run`."""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import time
+from collections.abc import Mapping
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from interface.config import REPO_ROOT, ConfigError
+from interface.scenario import Scenario, load_scenario, scenario_from_dict
+from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, GROUND_TRUTH_NAMES, MODES, SENSOR_NAMES
+
+from .outcome import OutcomeMonitor
+from .plots import filmstrip, signal_plot
+from .progress import ProgressLine
+from .trajectory import TrajectoryWriter, read_trajectory
+
+COLUMNS = (*SENSOR_NAMES, *COMMAND_NAMES, *GROUND_TRUTH_NAMES, *DIAGNOSTIC_NAMES)
+COUPLINGS = ("cosim", "standalone")
+CONTROLLERS = ("situational", "baseline")
+SUCCESS = ("completed", "emergency_stop")
+
+
+def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosim", out_dir: str | Path | None = None,
+                 controller: str = "situational", progress: bool = False, plots: bool = True) -> dict[str, Any]:
+    """Run one scenario (a file, or a dict as a scenario file holds it) and write trajectory.csv,
+    summary.json and the pictures to `out_dir` (default results/runs/<name>-<timestamp>/).
+    Returns the summary. Bad input raises ConfigError before anything runs; a fault during the run
+    is recorded in the summary (outcome "fault") with everything simulated until then kept."""
+    if coupling not in COUPLINGS:
+        raise ConfigError("run", "coupling", f"expected one of {', '.join(COUPLINGS)}, got {coupling!r}")
+    if controller not in CONTROLLERS:
+        raise ConfigError("run", "controller", f"expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    if isinstance(scenario, Mapping):
+        scn = scenario_from_dict(scenario)
+    else:
+        scn = load_scenario(scenario)
+    settings, ctrl = _make_controller(scn, controller)
+    out = Path(out_dir) if out_dir is not None else default_out_dir(scn.name)
+    out.mkdir(parents=True, exist_ok=True)
+
+    monitor = OutcomeMonitor(goal_x=scn.goal_x, end_time=scn.end_time)
+    bar = ProgressLine(scn.end_time, enabled=progress)
+    reason = None
+    last = {"t": 0.0, "x_rear": float("nan")}
+    wall_start = time.perf_counter()
+    with TrajectoryWriter(out / "trajectory.csv", COLUMNS) as writer:
+        def on_row(t: float, row: Mapping[str, float]) -> bool:
+            writer.write(t, row)
+            last["t"], last["x_rear"] = t, row["x_rear"]
+            outcome = monitor.update(t, row)
+            bar.update(t, f"x_rear = {row['x_rear']:6.2f} m  {MODES[int(row['mode'])] if 0 <= row['mode'] < len(MODES) else row['mode']}")
+            return outcome is not None
+
+        try:
+            if coupling == "standalone":
+                from .standalone import simulate_standalone
+                simulate_standalone(scn, ctrl, settings.period, on_row)
+            else:
+                from .cosim_run import simulate_cosim
+                simulate_cosim(scn, controller, out, on_row)
+        except (ArithmeticError, RuntimeError, ValueError, OSError) as error:  # a fault mid-run: keep what we have
+            reason = f"{type(error).__name__}: {error}"
+        finally:
+            bar.close()
+    wall = time.perf_counter() - wall_start
+
+    summary = {
+        "scenario": scn.name,
+        "scenario_file": scn.source,
+        "coupling": coupling,
+        "controller": controller,
+        "outcome": "fault" if reason else (monitor.outcome or "timeout"),
+        "reason": reason,
+        "sim_time": last["t"],
+        "wall_time": wall,
+        "real_time_factor": last["t"] / wall if wall > 0 else None,
+        "final_x": last["x_rear"],
+        **monitor.summary(),
+        "friction": scn.friction,
+        "vehicle_mass": vehicle_mass(scn.params["vehicle"]),
+        "goal_x": scn.goal_x,
+        "versions": versions(),
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if plots and writer.rows > 1:
+        traj = read_trajectory(out / "trajectory.csv")
+        title = f"{scn.name}: {summary['outcome']} ({coupling}, friction {scn.friction})"
+        filmstrip(out / "filmstrip.png", traj, scn.profile, scn.params["vehicle"], title=title)
+        signal_plot(out / "signals.png", traj, title=title)
+    summary["out_dir"] = str(out)
+    return summary
+
+
+def _make_controller(scn: Scenario, kind: str):
+    from controller import Controller, load_settings
+    settings = load_settings(scn.params, scn.speed, overrides=scn.controller, overrides_source=scn.source)
+    if kind == "baseline":
+        from controller.baseline import BaselineController
+        return settings, BaselineController(settings)
+    return settings, Controller(settings)
+
+
+def vehicle_mass(vehicle: Mapping[str, Any]) -> float:
+    return 3 * vehicle["module_mass"] + 6 * vehicle["wheel_mass"]
+
+
+def versions() -> dict[str, str]:
+    found = {}
+    for package in ("sixwheel", "exudyn", "fmpy", "pythonfmu", "numpy"):
+        try:
+            found[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            found[package] = "not installed"
+    return found
+
+
+def default_out_dir(name: str) -> Path:
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return REPO_ROOT / "results" / "runs" / f"{name}-{stamp}"

@@ -1,0 +1,96 @@
+"""Scenario and vehicle files: good ones load, each bad one fails naming its file and key."""
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from interface.config import REPO_ROOT, ConfigError
+from interface.scenario import load_scenario
+
+GOOD = """
+name = "t"
+end_time = 10.0
+goal_x = 4.0
+[terrain]
+friction = 0.5
+obstacles = [{ type = "step", x = 2.5, height = 0.25 }]
+"""
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "scenario.toml"
+    path.write_text(text)
+    return path
+
+
+def test_every_shipped_scenario_loads():
+    files = sorted((REPO_ROOT / "scenarios").glob("*.toml"))
+    assert len(files) >= 10
+    for path in files:
+        scenario = load_scenario(path)
+        assert scenario.profile[0, 0] < 0 < scenario.goal_x < scenario.profile[-1, 0]
+
+
+def test_obstacles_build_the_profile(tmp_path):
+    text = GOOD.replace('obstacles = [{ type = "step", x = 2.5, height = 0.25 }]',
+                        'obstacles = [{ type = "ditch", x = 2.5, width = 0.5, depth = 0.6 },'
+                        ' { type = "descent", x = 5.0, depth = 0.3 }]')
+    profile = load_scenario(write(tmp_path, text)).profile
+    np.testing.assert_allclose(profile[1:-1], [[2.5, 0], [2.5, -0.6], [3.0, -0.6], [3.0, 0], [5.0, 0], [5.0, -0.3]])
+    assert profile[-1, 1] == -0.3
+
+
+def test_overrides_reach_the_vehicle_tables(tmp_path):
+    scenario = load_scenario(write(tmp_path, GOOD + "[vehicle]\nwheel_radius = 0.21\n[solver]\nstep_size = 0.005\n"))
+    assert scenario.params["vehicle"]["wheel_radius"] == 0.21
+    assert scenario.params["solver"]["step_size"] == 0.005
+    assert scenario.params["vehicle"]["axle_spacing"] == 0.6
+
+
+BAD = [
+    ("broken", GOOD.replace("friction = 0.5", "friction = = 0.5"), None, "not valid TOML"),
+    ("unknown top key", "colour = 'red'\n" + GOOD, "colour", "unknown key"),
+    ("unknown vehicle key", GOOD + "[vehicle]\nwheel_radus = 0.2\n", "vehicle.wheel_radus", "unknown key"),
+    ("unknown obstacle key", GOOD.replace("height = 0.25", "height = 0.25, hight = 1"),
+     "terrain.obstacles[0].hight", "unknown key"),
+    ("unknown obstacle type", GOOD.replace('"step"', '"wall"'), "terrain.obstacles[0].type", "expected one of"),
+    ("backwards profile", GOOD.replace('obstacles = [{ type = "step", x = 2.5, height = 0.25 }]',
+                                       "profile = [[-4, 0], [3, 0], [2, 0.1], [8, 0.1]]"),
+     "terrain.profile[2]", "x runs backwards"),
+    ("friction out of range", GOOD.replace("friction = 0.5", "friction = 1.5"), "terrain.friction", "out of range"),
+    ("negative height", GOOD.replace("height = 0.25", "height = -0.25"), "terrain.obstacles[0].height",
+     "out of range"),
+    ("wrong type", GOOD.replace("end_time = 10.0", 'end_time = "long"'), "end_time", "expected a number"),
+    ("missing key", GOOD.replace("goal_x = 4.0", ""), "goal_x", "missing required key"),
+    ("start not flat", GOOD.replace("x = 2.5", "x = 1.0"), "terrain", "not on flat ground"),
+    ("bad integrator", GOOD + '[solver]\nintegrator = "Euler"\n', "solver.integrator", "expected one of"),
+]
+
+
+@pytest.mark.parametrize("label, text, key, message", BAD, ids=[b[0] for b in BAD])
+def test_bad_scenario_names_file_and_key(tmp_path, label, text, key, message):
+    path = write(tmp_path, text)
+    with pytest.raises(ConfigError) as caught:
+        load_scenario(path)
+    assert caught.value.source == str(path)
+    assert caught.value.key == key
+    assert message in str(caught.value)
+
+
+def test_profile_and_obstacles_together_are_refused(tmp_path):
+    text = GOOD.replace("friction = 0.5", "friction = 0.5\nprofile = [[-4, 0], [8, 0]]")
+    with pytest.raises(ConfigError, match="exactly one of 'profile' or 'obstacles'"):
+        load_scenario(write(tmp_path, text))
+
+
+@pytest.mark.parametrize("label, text, key, message", [BAD[2], BAD[5]], ids=[BAD[2][0], BAD[5][0]])
+def test_command_line_reports_bad_scenario_without_traceback(tmp_path, label, text, key, message):
+    path = write(tmp_path, text)
+    result = subprocess.run([sys.executable, "-m", "cosim", "run", str(path), "--standalone",
+                             "--out", str(tmp_path / "out")], capture_output=True, text=True, cwd=REPO_ROOT)
+    assert result.returncode != 0
+    assert "Traceback" not in result.stderr
+    assert str(path) in result.stderr and key in result.stderr and message in result.stderr
+    assert not (tmp_path / "out").exists()
