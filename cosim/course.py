@@ -1,0 +1,196 @@
+"""Random courses ("non-deterministic relief"): from a seed, a scenario terrain of obstacles drawn
+from steps, drops, ditches and trenches, optionally with small roughness.
+
+The same seed and settings give the same course on every machine: every draw comes from one
+numpy Generator seeded explicitly, never from global state.
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+
+from interface.config import REPO_ROOT, ConfigError, check_range, coerce_like, load_toml, merge_overrides
+from interface.scenario import START_CLEARANCE, profile_from_obstacles, scenario_from_dict
+from interface.vehicle import load_vehicle
+
+DEFAULT_SETTINGS = REPO_ROOT / "sweeps" / "course_defaults.toml"
+# The course's kinds and the scenario obstacle each becomes, with the sizes it draws.
+KINDS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "step": ("step", ("height",)),
+    "drop": ("descent", ("depth",)),
+    "ditch": ("ditch", ("depth", "width")),
+    "trench": ("ditch", ("depth", "width")),
+}
+# Obstacle sizes interface/scenario.py accepts.
+SIZE_LIMITS = (0.001, 20.0)
+
+
+def load_course_settings(path: str | Path = DEFAULT_SETTINGS, overrides: Mapping[str, Any] | None = None,
+                         overrides_source: str | Path = "<overrides>") -> dict[str, Any]:
+    """The course settings of `path` with `overrides` (same keys) applied, checked."""
+    settings = load_toml(path)
+    source: str | Path = path
+    if overrides:
+        settings = merge_overrides(settings, overrides, overrides_source)
+        source = overrides_source
+    _check_settings(settings, source)
+    return settings
+
+
+def _check_settings(settings: Mapping[str, Any], source: str | Path) -> None:
+    count = coerce_like(0, settings["obstacle_count"], source, "obstacle_count")
+    check_range(count, 1, 1000, source, "obstacle_count")
+    kinds = settings["kinds"]
+    if not kinds or any(kind not in KINDS for kind in kinds):
+        raise ConfigError(source, "kinds", f"expected a non-empty list of {', '.join(KINDS)}, got {kinds!r}")
+    for key in ("first_x", "run_out", "time_factor", "time_per_obstacle"):
+        check_range(coerce_like(0.0, settings[key], source, key), 0.0, None, source, key)
+    _check_span(settings["gap"], source, "gap", low=0.0)
+    check_range(settings["roughness"]["amplitude"], 0.0, 0.1, source, "roughness.amplitude")
+    check_range(settings["roughness"]["spacing"], 0.02, None, source, "roughness.spacing")
+    for kind in set(kinds):
+        for size in KINDS[kind][1]:
+            key = f"{kind}.{size}"
+            if kind not in settings or size not in settings[kind]:
+                raise ConfigError(source, key, "missing range {min = ..., max = ...}")
+            _check_span(settings[kind][size], source, key, *SIZE_LIMITS)
+
+
+def _check_span(span: Any, source: str | Path, key: str, low: float | None = None, high: float | None = None) -> None:
+    if not isinstance(span, Mapping) or set(span) != {"min", "max"}:
+        raise ConfigError(source, key, f"expected {{min = ..., max = ...}}, got {span!r}")
+    for end in ("min", "max"):
+        check_range(coerce_like(0.0, span[end], source, f"{key}.{end}"), low, high, source, f"{key}.{end}")
+    if span["min"] > span["max"]:
+        raise ConfigError(source, key, f"min {span['min']} is above max {span['max']}")
+
+
+@dataclass(frozen=True)
+class Course:
+    seed: int
+    kinds: tuple[str, ...]                       # course kinds, one per obstacle (trench, drop, ...)
+    obstacles: tuple[dict[str, Any], ...]        # as a scenario's terrain.obstacles holds them
+    profile: np.ndarray | None                   # the rough polyline, or None for a plain course
+    goal_x: float
+    end_time_margin: tuple[float, float]         # (time_factor, time_per_obstacle)
+
+    def terrain(self, friction: float) -> dict[str, Any]:
+        if self.profile is None:
+            return {"friction": friction, "obstacles": [dict(o) for o in self.obstacles]}
+        return {"friction": friction, "profile": [[float(x), float(z)] for x, z in self.profile]}
+
+    def end_time(self, speed: float) -> float:
+        factor, per_obstacle = self.end_time_margin
+        return round(self.goal_x / max(speed, 1e-3) * factor + per_obstacle * len(self.obstacles), 1)
+
+    def apply(self, scenario: Mapping[str, Any]) -> dict[str, Any]:
+        """`scenario` (a dict as a scenario file holds it) with this course as its terrain,
+        its goal and end time; friction, speed, vehicle and controller are kept."""
+        out = copy.deepcopy(dict(scenario))
+        out["name"] = f"{scenario['name']}-course{self.seed}"
+        out["terrain"] = self.terrain(scenario["terrain"]["friction"])
+        out["goal_x"] = self.goal_x
+        out["end_time"] = self.end_time(scenario.get("speed", 0.3))
+        return out
+
+
+def generate_course(seed: int, settings: Mapping[str, Any] | None = None,
+                    vehicle: Mapping[str, Any] | None = None) -> Course:
+    """The course of `seed`; `vehicle` (the vehicle table) says how much level ground the start needs."""
+    settings = load_course_settings() if settings is None else settings
+    vehicle = load_vehicle()["vehicle"] if vehicle is None else vehicle
+    rng = np.random.default_rng(seed)
+    kinds = tuple(str(k) for k in rng.choice(settings["kinds"], size=settings["obstacle_count"]))
+    obstacles = []
+    x = float(settings["first_x"])
+    for kind in kinds:
+        scenario_type, sizes = KINDS[kind]
+        obstacle: dict[str, Any] = {"type": scenario_type, "x": round(x, 3)}
+        for size in sizes:
+            obstacle[size] = round(_draw(rng, settings[kind][size]), 3)
+        obstacles.append(obstacle)
+        x = obstacle["x"] + obstacle.get("width", 0.0) + _draw(rng, settings["gap"])
+    goal_x = round(obstacles[-1]["x"] + obstacles[-1].get("width", 0.0) + settings["run_out"], 3)
+    profile = None
+    if settings["roughness"]["amplitude"] > 0:
+        flat_until = 2 * vehicle["axle_spacing"] + vehicle["wheel_radius"] + START_CLEARANCE
+        profile = _roughen(profile_from_obstacles(tuple(obstacles), end_x=goal_x), rng,
+                           settings["roughness"]["amplitude"], settings["roughness"]["spacing"], flat_until)
+    return Course(seed=seed, kinds=kinds, obstacles=tuple(obstacles), profile=profile, goal_x=goal_x,
+                  end_time_margin=(settings["time_factor"], settings["time_per_obstacle"]))
+
+
+def _draw(rng: np.random.Generator, span: Mapping[str, float]) -> float:
+    return float(rng.uniform(span["min"], span["max"]))
+
+
+def _roughen(profile: np.ndarray, rng: np.random.Generator, amplitude: float, spacing: float,
+             flat_until: float) -> np.ndarray:
+    """Bumps on the inner points of every level stretch beyond `flat_until`; walls and corners stay."""
+    points = [profile[0]]
+    for (x0, z0), (x1, z1) in zip(profile[:-1], profile[1:]):
+        if x1 > x0 and z1 == z0:
+            start = max(x0, flat_until)
+            if x0 < start < x1:  # the start stays level up to flat_until
+                points.append(np.array([start, z0]))
+            inner = np.arange(start + spacing, x1 - spacing / 2, spacing)
+            bumps = rng.uniform(-amplitude, amplitude, size=inner.size)
+            points += [np.array([xi, z0 + dz]) for xi, dz in zip(inner, bumps)]
+        points.append(np.array([x1, z1]))
+    return np.round(np.array(points), 4)
+
+
+def course_scenario_text(scenario: Mapping[str, Any], course: Course) -> str:
+    """A scenario TOML file for `scenario` (a course applied), headed by what was drawn."""
+    header = [f"# Random course, seed {course.seed}: `python -m cosim course --seed {course.seed}` "
+              f"with the same settings draws it again."]
+    for kind, obstacle in zip(course.kinds, course.obstacles):
+        sizes = ", ".join(f"{k} {v} m" for k, v in obstacle.items() if k not in ("type", "x"))
+        header.append(f"#   {kind} at x = {obstacle['x']} m: {sizes}")
+    if course.profile is not None:
+        header.append("#   with roughness: the terrain is the profile below")
+    return "\n".join(header) + "\n" + tomli_w.dumps(scenario)
+
+
+BASE_SCENARIO = {"name": "course", "end_time": 60.0, "goal_x": 0.0, "speed": 0.3, "terrain": {"friction": 0.5}}
+
+
+def add_course_command(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser("course", help="draw a random course and write it as a scenario file")
+    parser.add_argument("--seed", type=int, required=True)
+    parser.add_argument("--out", required=True, help="scenario TOML file to write")
+    parser.add_argument("--settings", default=str(DEFAULT_SETTINGS), help="course settings file")
+    parser.add_argument("--obstacles", type=int, help="number of obstacles (overrides obstacle_count)")
+    parser.add_argument("--roughness", type=float, help="bump amplitude [m] (overrides roughness.amplitude)")
+    parser.add_argument("--friction", type=float, default=BASE_SCENARIO["terrain"]["friction"])
+    parser.add_argument("--speed", type=float, default=BASE_SCENARIO["speed"])
+    parser.add_argument("--name", help="scenario name (default course-<seed>)")
+    parser.set_defaults(handler=course_command)
+    return parser
+
+
+def course_command(args: argparse.Namespace) -> int:
+    overrides: dict[str, Any] = {}
+    if args.obstacles is not None:
+        overrides["obstacle_count"] = args.obstacles
+    if args.roughness is not None:
+        overrides["roughness"] = {"amplitude": args.roughness}
+    settings = load_course_settings(args.settings, overrides, overrides_source="command line")
+    course = generate_course(args.seed, settings)
+    base = copy.deepcopy(BASE_SCENARIO)
+    base["terrain"]["friction"], base["speed"] = args.friction, args.speed
+    scenario = course.apply(base)
+    scenario["name"] = args.name or f"course-{args.seed}"
+    scenario_from_dict(scenario, source=args.out)  # the file must load as a scenario
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(course_scenario_text(scenario, course))
+    print(f"wrote {out}: {len(course.obstacles)} obstacles, goal at x = {course.goal_x} m")
+    return 0
