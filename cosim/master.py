@@ -50,6 +50,7 @@ EXCHANGED_TYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": 
 SETTABLE_CAUSALITIES = ("parameter", "input")
 # The time grid: t = start + n * step, compared with this tolerance (relative to the step).
 TIME_TOLERANCE = 1e-9
+TIME_DIGITS = 12
 # Log messages kept per FMU instance, quoted in a fault's reason.
 LOG_MESSAGES_KEPT = 5
 
@@ -213,7 +214,7 @@ class _FmuLog:
     def _log(self, _env, instance_name, status, _category, message) -> None:
         if status >= FMI2_WARNING:
             kept = self.messages.setdefault(instance_name.decode(errors="replace"), [])
-            kept.append(message.decode(errors="replace").strip())
+            kept.append(" ".join(message.decode(errors="replace").split()))
             del kept[:-LOG_MESSAGES_KEPT]
 
     def last(self, instance: str) -> str:
@@ -247,7 +248,7 @@ class _Slave:
             self.fmu = FMU2Slave(guid=self.model.guid, unzipDirectory=unzip_dir,
                                  modelIdentifier=self.model.coSimulation.modelIdentifier,
                                  instanceName=self.name)
-            self.fmu.instantiate(callbacks=self.log.callbacks)
+            self.fmu.instantiate(callbacks=self.log.callbacks, loggingOn=True)
         except Exception as error:
             raise CosimError(f"component '{self.name}': cannot load {self.fmu_path}: {error}"
                              f"{self.log.last(self.name)}") from None
@@ -459,11 +460,11 @@ def simulate_ssp(ssp_dir: str | Path, stop_time: float | None = None, step_size:
                         slave.write_inputs(sim_time)
                     for slave in slaves.values():
                         slave.step(sim_time, step_size)
-                    next_time = start_time + n * step_size
+                    next_time = _grid_time(start_time, n, step_size)
                     for slave in slaves.values():
                         slave.read_outputs(next_time)
                 else:
-                    next_time = start_time + n * step_size
+                    next_time = _grid_time(start_time, n, step_size)
                     for name in order:
                         slave = slaves[name]
                         for route in routes_into[name]:
@@ -511,6 +512,11 @@ def _experiment(system: SystemStructure, stop_time: float | None,
     if abs(n_steps - round(n_steps)) > TIME_TOLERANCE * max(1.0, n_steps):
         raise CosimError(f"the run from {start} to {stop} s is not a whole number of {step} s steps")
     return start, stop, step
+
+
+def _grid_time(start_time: float, n: int, step_size: float) -> float:
+    """The n-th communication point, rounded so that 0.1 + 0.2 is written as 0.3."""
+    return round(start_time + n * step_size, TIME_DIGITS)
 
 
 def _fmu_sources(system: SystemStructure, overrides: Mapping[str, str | Path]) -> dict[str, Path]:

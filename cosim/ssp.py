@@ -20,8 +20,9 @@ SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
-# libcosim reads the prefixes literally, so these exact ones are used.
-NSMAP = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS}
+# libcosim reads the prefixes literally, so these exact ones are used, all declared on the root
+# (an xmlns attribute on osp:Algorithm would read to libcosim as an unknown algorithm).
+NSMAP = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS, "osp": OSP_NS}
 FMU_MIME_TYPE = "application/x-fmu-sharedlibrary"
 DEFAULT_STEP_SIZE = 0.01
 SIGNAL_TYPES = ("Real", "Integer", "Boolean")
@@ -89,7 +90,7 @@ def write_ssp(ssp_dir: str | Path, components: Sequence[ComponentSpec],
     experiment = e.ssd("DefaultExperiment", root, startTime=_number(start_time),
                        **({"stopTime": _number(stop_time)} if stop_time is not None else {}))
     annotation = e.ssc("Annotation", e.ssd("Annotations", experiment), type=OSP_ANNOTATION)
-    algorithm = etree.SubElement(annotation, f"{{{OSP_NS}}}Algorithm", nsmap={"osp": OSP_NS})
+    algorithm = etree.SubElement(annotation, f"{{{OSP_NS}}}Algorithm")
     etree.SubElement(algorithm, f"{{{OSP_NS}}}FixedStepAlgorithm", baseStepSize=_number(step_size))
     etree.ElementTree(root).write(str(ssp_dir / SSD_NAME), pretty_print=True, xml_declaration=True,
                                   encoding="UTF-8")
