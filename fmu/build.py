@@ -27,8 +27,8 @@ DIGEST_SUFFIX = ".sources"
 
 # Project packages and data bundled into the FMU resources, so that an FMU runs anywhere the pinned
 # packages are installed.
-PLANT_PROJECT = ("interface", "plant", "vehicles")
-CONTROLLER_PROJECT = ("interface", "controller", "controllers", "vehicles")
+PLANT_PROJECT = ("fmu/fmu_ports.py", "interface", "plant", "vehicles")
+CONTROLLER_PROJECT = ("fmu/fmu_ports.py", "interface", "controller", "controllers", "vehicles")
 # name of the FMU -> (wrapper script, project files it needs besides the script)
 PROJECT_FMUS: dict[str, tuple[str, tuple[str, ...]]] = {
     "Plant": ("plant_fmu.py", PLANT_PROJECT),

@@ -1,0 +1,35 @@
+"""What the project's FMU wrappers share: FMI variables made from interface signals, with their
+values held in dicts that the wrapped plant or controller reads and fills.
+
+Bundled at the top of every project FMU's resources (hence the distinct module name).
+"""
+from pathlib import Path
+
+from pythonfmu import Fmi2Causality, Fmi2Variability, Integer, Real, String
+
+
+def register_signals(slave, signals, causality, values: dict) -> None:
+    """One FMI variable per interface signal, its value in values[signal.name]."""
+    for signal in signals:
+        integer = signal.type == "Integer"
+        values[signal.name] = 0 if integer else 0.0
+        setter = None
+        if causality == Fmi2Causality.input:
+            def setter(value, name=signal.name):
+                values[name] = value
+        slave.register_variable((Integer if integer else Real)(
+            signal.name, causality=causality,
+            variability=Fmi2Variability.discrete if integer else Fmi2Variability.continuous,
+            description=f"{signal.description} [{signal.unit}]",
+            getter=lambda name=signal.name: values[name], setter=setter))
+
+
+def register_parameter(slave, name: str, description: str, kind=String) -> None:
+    """A fixed parameter held in the attribute `name` of `slave`."""
+    slave.register_variable(kind(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                                 description=description))
+
+
+def bundled_or_given(given: str, resources: str, bundled: str) -> Path:
+    """The file a path parameter names, or the one bundled in the FMU resources when it is empty."""
+    return Path(given).expanduser().resolve() if given else Path(resources) / bundled

@@ -1,0 +1,66 @@
+"""The plant (plant.Plant) as an FMI 2.0 co-simulation FMU: inputs COMMANDS, outputs SENSORS and
+GROUND_TRUTH (interface.signals). A thin wrapper: the physics is all in plant/.
+
+Parameters: the scenario file (required), the vehicle file (default: the bundled reference
+vehicle), and solver settings that override the files' [solver] table when set.
+"""
+from pathlib import Path
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+
+from fmu_ports import bundled_or_given, register_parameter, register_signals
+from interface.config import load_toml
+from interface.scenario import scenario_from_dict
+from interface.signals import PLANT_INPUTS, PLANT_OUTPUTS
+from plant import Plant as VehiclePlant
+
+BUNDLED_VEHICLE = "vehicles/reference.toml"
+
+
+class Plant(Fmi2Slave):
+    description = "Six-wheeled vehicle with a transformable frame on the scenario's terrain (Exudyn)"
+    # Solver settings of this FMU when its parameters are left unset ("" and 0: as the files say).
+    default_integrator = ""
+    default_solver_step_size = 0.0
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.scenario = ""
+        self.vehicle = ""
+        self.integrator = self.default_integrator
+        self.solver_step_size = self.default_solver_step_size
+        register_parameter(self, "scenario", "scenario TOML file (required)")
+        register_parameter(self, "vehicle", f"vehicle TOML file; empty: the bundled {BUNDLED_VEHICLE}")
+        register_parameter(self, "integrator", "GeneralizedAlpha, ExplicitMidpoint or RK44; empty: as the files say")
+        register_parameter(self, "solver_step_size", "integrator step [s]; 0: as the files say", kind=Real)
+        self.inputs, self.outputs = {}, {}
+        register_signals(self, PLANT_INPUTS, Fmi2Causality.input, self.inputs)
+        register_signals(self, PLANT_OUTPUTS, Fmi2Causality.output, self.outputs)
+        self.plant = None
+
+    def exit_initialization_mode(self):
+        if not self.scenario:
+            raise ValueError("parameter 'scenario' is not set")
+        scenario_path = Path(self.scenario).expanduser().resolve()
+        data = load_toml(scenario_path)
+        solver = dict(data.get("solver", {}))
+        if self.integrator:
+            solver["integrator"] = self.integrator
+        if self.solver_step_size > 0:
+            solver["step_size"] = self.solver_step_size
+        if solver:
+            data["solver"] = solver
+        scenario = scenario_from_dict(data, source=scenario_path,
+                                      vehicle_path=bundled_or_given(self.vehicle, self.resources, BUNDLED_VEHICLE))
+        self.plant = VehiclePlant(scenario)
+        self.outputs.update(self.plant.outputs())
+
+    def do_step(self, current_time, step_size):
+        self.plant.set_inputs(self.inputs)
+        self.plant.advance(step_size)
+        self.outputs.update(self.plant.outputs())
+        return True
+
+    def terminate(self):
+        if self.plant is not None:
+            self.plant.close()
