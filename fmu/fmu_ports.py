@@ -33,3 +33,10 @@ def register_parameter(slave, name: str, description: str, kind=String) -> None:
 def bundled_or_given(given: str, resources: str, bundled: str) -> Path:
     """The file a path parameter names, or the one bundled in the FMU resources when it is empty."""
     return Path(given).expanduser().resolve() if given else Path(resources) / bundled
+
+
+def store(values: dict, new: dict, signals) -> None:
+    """values updated from `new` for every signal, Integer ones as int (FMI Integer needs one)."""
+    for signal in signals:
+        value = new[signal.name]
+        values[signal.name] = int(value) if signal.type == "Integer" else float(value)

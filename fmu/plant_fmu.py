@@ -8,7 +8,7 @@ from pathlib import Path
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Real
 
-from fmu_ports import bundled_or_given, register_parameter, register_signals
+from fmu_ports import bundled_or_given, register_parameter, register_signals, store
 from interface.config import load_toml
 from interface.scenario import scenario_from_dict
 from interface.signals import PLANT_INPUTS, PLANT_OUTPUTS
@@ -53,12 +53,12 @@ class Plant(Fmi2Slave):
         scenario = scenario_from_dict(data, source=scenario_path,
                                       vehicle_path=bundled_or_given(self.vehicle, self.resources, BUNDLED_VEHICLE))
         self.plant = VehiclePlant(scenario)
-        self.outputs.update(self.plant.outputs())
+        store(self.outputs, self.plant.outputs(), PLANT_OUTPUTS)
 
     def do_step(self, current_time, step_size):
         self.plant.set_inputs(self.inputs)
         self.plant.advance(step_size)
-        self.outputs.update(self.plant.outputs())
+        store(self.outputs, self.plant.outputs(), PLANT_OUTPUTS)
         return True
 
     def terminate(self):

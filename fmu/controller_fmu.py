@@ -1,0 +1,51 @@
+"""The situational controller (controller.Controller) as an FMI 2.0 co-simulation FMU: inputs
+SENSORS, outputs COMMANDS and DIAGNOSTICS (interface.signals; mode and stage are Integer). A thin
+wrapper: the control logic is all in controller/.
+
+Each step hands the controller the sensors sampled at the step's start and holds the commands it
+returns over the next step. Parameters: the scenario file (for the cruise speed and its
+[controller] overrides), the vehicle file and the controller settings file (defaults: bundled).
+"""
+from pathlib import Path
+
+from pythonfmu import Fmi2Causality, Fmi2Slave
+
+from controller import Controller as SituationalController, load_settings
+from fmu_ports import bundled_or_given, register_parameter, register_signals, store
+from interface.scenario import load_scenario
+from interface.signals import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
+
+BUNDLED_VEHICLE = "vehicles/reference.toml"
+BUNDLED_SETTINGS = "controllers/situational.toml"
+
+
+class Controller(Fmi2Slave):
+    description = "Situational controller of the six-wheeled vehicle: modes, stages, PID drives"
+    controller_class = SituationalController
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.scenario = ""
+        self.vehicle = ""
+        self.settings = ""
+        register_parameter(self, "scenario", "scenario TOML file (required: cruise speed, [controller] overrides)")
+        register_parameter(self, "vehicle", f"vehicle TOML file; empty: the bundled {BUNDLED_VEHICLE}")
+        register_parameter(self, "settings", f"controller settings TOML; empty: the bundled {BUNDLED_SETTINGS}")
+        self.inputs, self.outputs = {}, {}
+        register_signals(self, CONTROLLER_INPUTS, Fmi2Causality.input, self.inputs)
+        register_signals(self, CONTROLLER_OUTPUTS, Fmi2Causality.output, self.outputs)
+        self.controller = None
+
+    def exit_initialization_mode(self):
+        if not self.scenario:
+            raise ValueError("parameter 'scenario' is not set")
+        scenario = load_scenario(Path(self.scenario).expanduser().resolve(),
+                                 vehicle_path=bundled_or_given(self.vehicle, self.resources, BUNDLED_VEHICLE))
+        settings = load_settings(scenario.params, scenario.speed,
+                                 path=bundled_or_given(self.settings, self.resources, BUNDLED_SETTINGS),
+                                 overrides=scenario.controller, overrides_source=scenario.source)
+        self.controller = self.controller_class(settings)
+
+    def do_step(self, current_time, step_size):
+        store(self.outputs, self.controller.step(current_time, dict(self.inputs)), CONTROLLER_OUTPUTS)
+        return True

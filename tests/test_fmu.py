@@ -1,0 +1,136 @@
+"""The FMU builder and the project's FMUs: clean validation, reuse of unchanged builds, the signal
+interface exactly, each FMU alone in fmpy, and plant with controller under the master."""
+from __future__ import annotations
+
+import shutil
+import zipfile
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy.validation import validate_fmu
+from pythonfmu import FmuBuilder
+
+from cosim.master import simulate_ssp
+from cosim.ssp import ComponentSpec, write_ssp
+from cosim.trajectory import read_trajectory
+from fmu.build import PROJECT_FMUS, build_fmu, build_fmus
+from fmus.catalog import SOURCES
+from interface.config import REPO_ROOT
+from interface.signals import (COMMANDS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS,
+                               SENSORS)
+from interface.vehicle import load_vehicle
+
+FLAT = REPO_ROOT / "scenarios" / "flat.toml"
+INTERFACES = {"Plant": (PLANT_INPUTS, PLANT_OUTPUTS), "PlantFine": (PLANT_INPUTS, PLANT_OUTPUTS),
+              "Controller": (CONTROLLER_INPUTS, CONTROLLER_OUTPUTS),
+              "BaselineController": (CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)}
+PARAMETERS = {"Plant": {"scenario", "vehicle", "integrator", "solver_step_size"},
+              "Controller": {"scenario", "vehicle", "settings"}}
+PARAMETERS["PlantFine"], PARAMETERS["BaselineController"] = PARAMETERS["Plant"], PARAMETERS["Controller"]
+
+
+class _BuiltOnDemand(dict):
+    """name -> FMU path, each built (or reused) the first time it is asked for."""
+
+    def __init__(self, out_dir):
+        super().__init__()
+        self.out_dir = out_dir
+
+    def __missing__(self, name):
+        self[name] = build_fmus(self.out_dir, [name])[name]
+        return self[name]
+
+
+@pytest.fixture(scope="session")
+def project_fmus(request):
+    return _BuiltOnDemand(request.config.cache.mkdir("project-fmus"))
+
+
+def test_raw_pythonfmu_output_fails_validation_and_ours_passes(tmp_path):
+    raw = FmuBuilder.build_FMU(SOURCES / "integrator.py", dest=tmp_path / "raw.fmu")
+    assert any("InitialUnknowns" in problem for problem in validate_fmu(str(raw)))
+    ours = build_fmu(SOURCES / "integrator.py", tmp_path / "ours.fmu")
+    assert validate_fmu(str(ours)) == []
+
+
+def test_a_build_is_reused_until_a_source_changes(tmp_path):
+    script = tmp_path / "integrator.py"
+    shutil.copy(SOURCES / "integrator.py", script)
+    fmu_path = build_fmu(script, tmp_path / "out" / "Integrator.fmu")
+    built = fmu_path.stat().st_mtime_ns
+    assert build_fmu(script, fmu_path).stat().st_mtime_ns == built
+    script.write_text(script.read_text().replace('description = "', 'description = "changed: '))
+    assert build_fmu(script, fmu_path).stat().st_mtime_ns != built
+    assert "changed: " in zipfile.ZipFile(fmu_path).read("modelDescription.xml").decode()
+
+
+@pytest.mark.parametrize("name", PROJECT_FMUS)
+def test_project_fmus_validate_and_expose_exactly_the_signal_interface(project_fmus, name):
+    path = project_fmus[name]
+    assert validate_fmu(str(path)) == []
+    variables = fmpy.read_model_description(str(path)).modelVariables
+    inputs, outputs = INTERFACES[name]
+    by = {kind: [(v.name, v.type) for v in variables if v.causality == kind] for kind in ("input", "output")}
+    assert by["input"] == [(s.name, s.type) for s in inputs]
+    assert by["output"] == [(s.name, s.type) for s in outputs]
+    assert {v.name for v in variables if v.causality == "parameter"} == PARAMETERS[name]
+    # the project packages travel inside, so the FMU runs away from this repository
+    files = zipfile.ZipFile(path).namelist()
+    assert "resources/interface/signals.py" in files and "resources/vehicles/reference.toml" in files
+
+
+def test_plant_fmu_runs_alone_in_fmpy_and_stands_on_its_wheels(project_fmus):
+    result = fmpy.simulate_fmu(str(project_fmus["Plant"]), stop_time=0.3, step_size=0.01, output_interval=0.01,
+                               start_values={"scenario": str(FLAT)},
+                               output=["z", "pitch", *[f"fn_{i}" for i in range(1, 7)]])
+    vehicle = load_vehicle()["vehicle"]
+    weight = 9.81 * (3 * vehicle["module_mass"] + 6 * vehicle["wheel_mass"])
+    last = result[-1]
+    total_normal_force = sum(last[f"fn_{i}"] for i in range(1, 7))
+    assert total_normal_force == pytest.approx(weight, rel=0.05)
+    assert abs(last["pitch"]) < 0.01
+
+
+def test_controller_fmu_runs_alone_in_fmpy_and_stays_nominal_on_flat_readings(project_fmus):
+    r = load_vehicle()["vehicle"]["wheel_radius"]
+    # On flat ground a beam at angle theta below a level module axis at wheel-centre height meets
+    # the ground after r / sin(theta).
+    flat_ranges = {"range_1": r / np.sin(np.radians(30)), "range_2": r / np.sin(np.radians(45)),
+                   "range_3": r / np.sin(np.radians(45))}
+    for name in ("Controller", "BaselineController"):
+        result = fmpy.simulate_fmu(str(project_fmus[name]), stop_time=0.2, step_size=0.01, output_interval=0.01,
+                                   start_values={"scenario": str(FLAT), **flat_ranges},
+                                   output=["mode", "stage", *[s.name for s in COMMANDS]])
+        assert np.all(result["mode"] == 0), name
+        for command in COMMANDS:
+            assert np.all(np.isfinite(result[command.name])), (name, command.name)
+
+
+def plant_controller_ssp(project_fmus, ssp_dir, plant="Plant", controller="Controller"):
+    parameters = {"scenario": str(FLAT)}
+    return write_ssp(ssp_dir, [
+        ComponentSpec("plant", project_fmus[plant], PLANT_INPUTS, PLANT_OUTPUTS, parameters),
+        ComponentSpec("controller", project_fmus[controller], CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, parameters),
+    ], step_size=0.01, stop_time=1.0)
+
+
+def test_plant_and_controller_fmus_drive_under_the_master(project_fmus, tmp_path):
+    ssp = plant_controller_ssp(project_fmus, tmp_path / "ssp")
+    summary = simulate_ssp(ssp, out_dir=tmp_path / "run")
+    assert summary["outcome"] == "completed", summary["reason"]
+    rows = read_trajectory(tmp_path / "run" / "trajectory.csv")
+    assert len(rows) == 101
+    assert rows["plant.x"][-1] > rows["plant.x"][0] + 0.02  # the controller drives it forward
+    assert set(np.unique(rows["controller.mode"])) == {0}
+    for sensor in SENSORS:  # the controller saw what the plant measured, a step later (Jacobi)
+        assert f"plant.{sensor.name}" in rows.dtype.names
+
+
+@pytest.mark.parametrize("swap", [{"plant": "PlantFine"}, {"controller": "BaselineController"}])
+def test_the_variants_swap_in_by_fmu_override(project_fmus, tmp_path, swap):
+    ssp = plant_controller_ssp(project_fmus, tmp_path / "ssp")
+    overrides = {component: project_fmus[name] for component, name in swap.items()}
+    summary = simulate_ssp(ssp, stop_time=0.3, out_dir=tmp_path / "run", fmu_overrides=overrides)
+    assert summary["outcome"] == "completed", summary["reason"]
+    assert summary["components"][next(iter(swap))] == str(next(iter(overrides.values())))
