@@ -244,3 +244,15 @@ def test_shipped_sweeps_expand_to_valid_runs():
     assert max(steps) > 0.56  # past the emergency-stop limit of the brief
     courses = expand_runs(load_sweep(REPO_ROOT / "sweeps" / "random_courses.toml"))
     assert len(courses) == 50 and len({json.dumps(r.scenario["terrain"]) for r in courses}) == 50
+
+
+def test_an_existing_cluster_takes_the_same_runs_by_its_address(tmp_path):
+    from dask.distributed import LocalCluster
+
+    path = write_sweep(tmp_path, '[grid]\n"terrain.friction" = [0.3, 0.7]\n')
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=40) as cluster:
+        records = run_batch(path, out_dir=tmp_path / "out", scheduler=cluster.scheduler_address,
+                            runner=f"{HERE}:probe", progress_stream=io.StringIO())
+        assert len(cluster.scheduler.workers) == 1  # the batch left the cluster as it found it
+    assert [r["outcome"] for r in records] == ["timeout", "completed"]
