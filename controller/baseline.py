@@ -1,0 +1,26 @@
+"""The baseline: nominal mode only, to show what the situational controller buys. The rear wheels
+drive at the cruise speed, the frame is held straight and retracted; nothing is ever detected."""
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from interface.signals import DIAGNOSTIC_NAMES
+
+from .drives import Drives, Task
+from .settings import Settings
+from .situational import NOMINAL, Controller
+
+
+class BaselineController:
+    def __init__(self, settings: Settings):
+        self.s = settings
+        self.drives = Drives(settings)
+        self.estimator = Controller(settings)   # only its formulas (1), (2), for the same diagnostics
+
+    def step(self, t: float, sensors: Mapping[str, float]) -> dict[str, float]:
+        task = Task(wheels={"rear": self.s.cruise_speed}, bend=0.0, bend_rate=self.s.speeds["lower_rate"])
+        commands = self.drives.step(task, sensors)
+        diagnostics = {"mode": NOMINAL, "stage": 0}
+        for i, e in enumerate(self.estimator.estimates(sensors), 1):
+            diagnostics[f"H_{i}"], diagnostics[f"L_{i}"] = e.H, e.L
+        return {**commands, **{name: diagnostics[name] for name in DIAGNOSTIC_NAMES}}

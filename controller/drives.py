@@ -1,0 +1,125 @@
+"""Steps 3-6 of the paper's control step for the nine drives: the task turned into smooth
+set points, the wheel speed correction of formula (3), the errors, the PID regulators."""
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from interface.signals import COMMAND_NAMES, SENSOR_NAMES
+
+from .pid import PID, Ramp
+from .settings import Settings
+
+# Wheels 1, 2 front; 3, 4 middle; 5, 6 rear (interface/signals.py).
+WHEEL_SPEEDS = tuple(name for name in SENSOR_NAMES if name.startswith("wheel_speed_"))
+WHEEL_TORQUES = tuple(name for name in COMMAND_NAMES if name.startswith("wheel_torque_"))
+GROUPS = ("front", "middle", "rear")
+GROUP_WHEELS = {group: (2 * i, 2 * i + 1) for i, group in enumerate(GROUPS)}
+
+
+def wheel_group_speed(sensors: Mapping[str, float], group: str) -> float:
+    """Mean angular speed of a wheel pair [rad/s]."""
+    left, right = GROUP_WHEELS[group]
+    return 0.5 * (sensors[WHEEL_SPEEDS[left]] + sensors[WHEEL_SPEEDS[right]])
+
+
+@dataclass
+class Task:
+    """What the task generator asks of the drives for one control period."""
+    wheels: dict[str, float | None] = field(default_factory=dict)  # group -> ground speed [m/s]; absent or None: passive
+    bend: float | None = None          # bend angle goal [rad]; None: passive
+    bend_rate: float = 0.0             # [rad/s] the goal is approached at this rate
+    bend_gain: float = 1.0             # scale of the bend regulator's gains (the descent drops it tenfold)
+    ext_front: float = 0.0             # extension goals [m]
+    ext_rear: float = 0.0
+    front_anchor: bool = True          # formula (3): the front wheels keep their speed while the front slides
+    rear_speedup: float = 0.0          # pos 3: rear wheel task raised by this times |bend rate| [1]
+
+
+def corrected_wheel_speeds(omega0: Mapping[str, float], v_front: float, v_rear: float, r: float,
+                           front_anchor: bool = True) -> dict[str, float]:
+    """Formula (3), omega = omega0 +- v / r_w, for each wheel pair. v_front, v_rear: extension rates
+    (> 0 extending). Extending the rear module, the rear wheels roll back along it; extending the
+    front one, the middle and rear wheels brake (paper) -- or, with the front wheels off the ground
+    (front_anchor False), the front wheels roll forward with it instead."""
+    if front_anchor:
+        return {"front": omega0["front"],
+                "middle": omega0["middle"] - v_front / r,
+                "rear": omega0["rear"] - v_front / r - v_rear / r}
+    return {"front": omega0["front"] + v_front / r,
+            "middle": omega0["middle"],
+            "rear": omega0["rear"] - v_rear / r}
+
+
+class Drives:
+    """The regulators of the six wheels, the bend joint and the two extensions."""
+
+    def __init__(self, settings: Settings, sensors: Mapping[str, float] | None = None):
+        s, v = settings, settings.vehicle
+        self.settings = s
+        self.wheel_pids = [PID(s.wheel_gains, v.wheel_torque_max, s.period) for _ in WHEEL_TORQUES]
+        self.bend_pid = PID(s.bend_gains, v.bend_torque_max, s.period)
+        self.ext_pids = {"front": PID(s.extension_gains, v.extension_force_max, s.period),
+                         "rear": PID(s.extension_gains, v.extension_force_max, s.period)}
+        self.speed_ramps = {group: Ramp(0.0, s.period) for group in GROUPS}
+        self.bend_ramp = Ramp(0.0, s.period)
+        self.ext_ramps = {"front": Ramp(0.0, s.period), "rear": Ramp(0.0, s.period)}
+        self.bend_active = False
+        self.started = False
+
+    def step(self, task: Task, sensors: Mapping[str, float]) -> dict[str, float]:
+        s, v = self.settings, self.settings.vehicle
+        r = v.wheel_radius
+        if not self.started:  # set points start where the drives are
+            self.bend_ramp.reset(sensors["bend_angle"])
+            self.ext_ramps["front"].reset(sensors["ext_front"])
+            self.ext_ramps["rear"].reset(sensors["ext_rear"])
+            self.started = True
+        commands: dict[str, float] = {}
+
+        # Extensions: position regulators, the derivative from the measured rate.
+        for side, goal in (("front", task.ext_front), ("rear", task.ext_rear)):
+            ramp = self.ext_ramps[side]
+            ramp.toward(min(max(goal, 0.0), v.extension_max), s.speeds["extension_rate"])
+            position, rate = sensors[f"ext_{side}"], sensors[f"ext_{side}_rate"]
+            commands[f"force_ext_{side}"] = self.ext_pids[side].step(ramp.value - position, ramp.rate - rate)
+
+        # Bend: a position regulator, or passive (no torque).
+        if task.bend is None:
+            self.bend_active = False
+            self.bend_pid.reset()
+            self.bend_ramp.reset(sensors["bend_angle"])
+            commands["torque_bend"] = 0.0
+        else:
+            if not self.bend_active:
+                self.bend_ramp.reset(sensors["bend_angle"])
+                self.bend_active = True
+            goal = min(max(task.bend, v.bend_min), v.bend_max)
+            self.bend_ramp.toward(goal, task.bend_rate)
+            commands["torque_bend"] = self.bend_pid.step(self.bend_ramp.value - sensors["bend_angle"],
+                                                         self.bend_ramp.rate - sensors["bend_rate"],
+                                                         gain_scale=task.bend_gain)
+
+        # Wheels: ground speed tasks ramped, corrected by formula (3) for the modules' sliding.
+        omega0 = {}
+        for group in GROUPS:
+            speed = task.wheels.get(group)
+            ramp = self.speed_ramps[group]
+            if speed is None:
+                ramp.reset(wheel_group_speed(sensors, group) * r)
+            else:
+                ramp.toward(speed, s.speeds["acceleration"])
+            omega0[group] = ramp.value / r
+        omega0["rear"] += task.rear_speedup * abs(sensors["bend_rate"])
+        # (3) with the measured extension rates: the wheels follow what the modules really do.
+        omega = corrected_wheel_speeds(omega0, sensors["ext_front_rate"], sensors["ext_rear_rate"], r,
+                                       task.front_anchor)
+        for group in GROUPS:
+            for i in GROUP_WHEELS[group]:
+                pid = self.wheel_pids[i]
+                if task.wheels.get(group) is None:
+                    pid.reset()
+                    commands[WHEEL_TORQUES[i]] = 0.0
+                else:
+                    commands[WHEEL_TORQUES[i]] = pid.step(omega[group] - sensors[WHEEL_SPEEDS[i]])
+        return {name: commands[name] for name in COMMAND_NAMES}

@@ -1,0 +1,133 @@
+"""The controller's settings: controllers/situational.toml, checked, scaled to the vehicle at hand."""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from interface.config import REPO_ROOT, ConfigError, check_range, load_toml, merge_overrides
+
+DEFAULT_SETTINGS = REPO_ROOT / "controllers" / "situational.toml"
+
+
+@dataclass(frozen=True)
+class Rangefinder:
+    mount_x: float      # along its module's axis from the module's own axle, > 0 forward
+    angle: float        # beam angle below the module axis [rad] (theta of formula (1))
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """What the controller knows of the vehicle: its geometry and its actuator limits."""
+    wheel_radius: float
+    axle_spacing: float
+    extension_max: float
+    bend_min: float
+    bend_max: float
+    wheel_torque_max: float
+    extension_force_max: float
+    bend_torque_max: float
+    range_max: float
+    rangefinders: tuple[Rangefinder, Rangefinder, Rangefinder]
+
+    @property
+    def spacing_max(self) -> float:
+        """Axle spacing with a module fully extended (the widest gap the frame can bridge)."""
+        return self.axle_spacing + self.extension_max
+
+
+@dataclass(frozen=True)
+class Gains:
+    kp: float
+    ki: float
+    kd: float
+
+
+@dataclass(frozen=True)
+class Settings:
+    period: float
+    cruise_speed: float                 # [m/s] the scenario's speed
+    confirm_samples: int
+    stage_timeout: float
+    vehicle: Vehicle
+    thresholds: dict[str, float]        # [m] or [rad], scaled
+    speeds: dict[str, float]            # [m/s], [rad/s], [m/s^2]
+    tolerances: dict[str, float]
+    climb: dict[str, float]
+    descent: dict[str, float]
+    ditch: dict[str, float]
+    wheel_gains: Gains
+    bend_gains: Gains
+    extension_gains: Gains
+    source: str
+
+
+def load_settings(vehicle_params: Mapping[str, Mapping[str, Any]], speed: float,
+                  path: str | Path = DEFAULT_SETTINGS, overrides: Mapping[str, Any] | None = None,
+                  overrides_source: str | Path = "<overrides>") -> Settings:
+    """The settings of `path` with `overrides` (a scenario's [controller] table) applied, scaled to
+    `vehicle_params` (the tables of interface.vehicle.load_vehicle). Bad input raises ConfigError."""
+    raw = load_toml(path)
+    _check_numbers(raw, path)
+    merged = merge_overrides(raw, overrides or {}, overrides_source) if overrides else raw
+    source = overrides_source if overrides else path
+    _check_numbers(merged, source)
+    check_range(merged["period"], 1e-4, 0.1, source, "period")
+    check_range(merged["confirm_samples"], 1, 100, source, "confirm_samples")
+    check_range(merged["stage_timeout"], 0.1, 3600.0, source, "stage_timeout")
+    for name in ("wheel", "bend", "extension"):
+        for key in ("kp", "ki", "kd"):
+            check_range(merged["pid"][name][key], 0.0, None, source, f"pid.{name}.{key}")
+    check_range(merged["thresholds"]["stop_height"], 0.0, None, source, "thresholds.stop_height")
+    check_range(merged["descent"]["bend_gain_drop"], 0.0, 1.0, source, "descent.bend_gain_drop")
+    for key, value in merged["speeds"].items():
+        check_range(value, 1e-6, None, source, f"speeds.{key}")
+    if not isinstance(merged["confirm_samples"], int):
+        raise ConfigError(source, "confirm_samples", "expected an integer")
+
+    vehicle = _vehicle(vehicle_params)
+    r = vehicle.wheel_radius
+    return Settings(
+        period=merged["period"], cruise_speed=float(speed), confirm_samples=merged["confirm_samples"],
+        stage_timeout=merged["stage_timeout"], vehicle=vehicle,
+        thresholds=_scaled(merged["thresholds"], r), speeds=_scaled(merged["speeds"], r),
+        tolerances=_scaled(merged["tolerances"], r), climb=_scaled(merged["climb"], r),
+        descent=_scaled(merged["descent"], r), ditch=_scaled(merged["ditch"], r),
+        wheel_gains=Gains(**merged["pid"]["wheel"]), bend_gains=Gains(**merged["pid"]["bend"]),
+        extension_gains=Gains(**merged["pid"]["extension"]), source=str(source))
+
+
+def _vehicle(params: Mapping[str, Mapping[str, Any]]) -> Vehicle:
+    v, s = params["vehicle"], params["sensors"]
+    return Vehicle(
+        wheel_radius=v["wheel_radius"], axle_spacing=v["axle_spacing"], extension_max=v["extension_max"],
+        bend_min=math.radians(v["bend_min_deg"]), bend_max=math.radians(v["bend_max_deg"]),
+        wheel_torque_max=v["wheel_torque_max"], extension_force_max=v["extension_force_max"],
+        bend_torque_max=v["bend_torque_max"], range_max=s["range_max"],
+        rangefinders=tuple(Rangefinder(s[f"range_{i}_mount_x"], math.radians(s[f"range_{i}_angle_deg"]))
+                           for i in (1, 2, 3)))
+
+
+def _scaled(table: Mapping[str, float], r: float) -> dict[str, float]:
+    """Keys ending in _r become metres (times r), _deg become radians; the suffix is dropped."""
+    out = {}
+    for key, value in table.items():
+        if key.endswith("_r"):
+            out[key[:-2]] = value * r
+        elif key.endswith("_deg"):
+            out[key[:-4]] = math.radians(value)
+        else:
+            out[key] = value
+    return out
+
+
+def _check_numbers(table: Mapping[str, Any], source: str | Path, prefix: str = "") -> None:
+    """Every leaf is a finite number (the file holds nothing else)."""
+    for key, value in table.items():
+        dotted = prefix + key
+        if isinstance(value, Mapping):
+            _check_numbers(value, source, dotted + ".")
+        elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ConfigError(source, dotted, f"expected a finite number, got {value!r}")

@@ -1,0 +1,489 @@
+"""The situational controller of the paper: estimates (1)-(2), mode selection (Fig. 3), the stages
+of each mode (Fig. 5, pos 1-11), the speed correction (3) and the PID regulators, at 100 Hz.
+
+Every stage ends from sensor signals only: rangefinders, inclinometers, joint sensors and the
+wheel odometry (the middle axle's travel integrated from a wheel pair's speed)."""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+
+from interface.signals import DIAGNOSTIC_NAMES, MODES
+
+from .drives import Drives, Task, wheel_group_speed
+from .estimates import Estimate, estimate
+from .settings import Settings
+
+NOMINAL, STEP_CLIMB, STEP_DESCENT, DITCH_CROSSING, EMERGENCY_STOP = range(len(MODES))
+BRAKED = 0.0  # a wheel speed task of zero: the wheel regulator holds the wheel
+
+
+class Controller:
+    def __init__(self, settings: Settings):
+        self.s = settings
+        self.v = settings.vehicle
+        self.drives = Drives(settings)
+        self.mode, self.stage = NOMINAL, 0
+        self.stage_start = 0.0
+        self.stage_memory: dict[str, float] = {}     # what a stage measured or decided on entry
+        self.obstacle: dict[str, float] = {}         # what the estimates found, odometry frame [m]
+        self.candidate, self.candidate_count = NOMINAL, 0
+        self.middle_x = 0.0                          # odometry: middle axle travel [m]
+        self.previous: Mapping[str, float] | None = None
+        self.last_ground_x2: float | None = None     # where rangefinder 2 last saw level ground
+        self.odometry = "middle"
+        self.stall_since: dict[str, float] = {}
+        self.gap_seen = False
+        self.stages: dict[int, tuple[Callable[[float, Mapping[str, float]], tuple[Task, bool]], ...]] = {
+            NOMINAL: (self.nominal,),
+            STEP_CLIMB: (self.climb_counterweight, self.climb_lift_front, self.climb_extend_front,
+                         self.climb_approach, self.climb_land_front, self.climb_middle_over_edge,
+                         self.climb_pull_up_rear),
+            STEP_DESCENT: (self.descent_counterweight, self.descent_to_edge, self.descent_lower_front,
+                           self.descent_over_edge, self.descent_lower_middle, self.descent_rear_down),
+            DITCH_CROSSING: (self.ditch_counterweight, self.ditch_to_edge, self.ditch_extend_front,
+                             self.ditch_middle_across, self.ditch_pull_in_rear, self.ditch_rear_across),
+            EMERGENCY_STOP: (self.emergency_halt, self.emergency_straighten, self.emergency_retract),
+        }
+
+    # -- the control step --------------------------------------------------------------------
+    def step(self, t: float, sensors: Mapping[str, float]) -> dict[str, float]:
+        estimates = self.estimates(sensors)                      # step 1: H and L, formulas (1), (2)
+        self.update_odometry(sensors)
+        self.select_mode(t, sensors, estimates)                  # step 2
+        task = self.stage_task(t, sensors)                       # step 3
+        commands = self.drives.step(task, sensors)               # steps 4-6: (3), errors, PID
+        self.previous = dict(sensors)
+        diagnostics = {"mode": self.mode, "stage": self.stage}
+        for i, e in enumerate(estimates, 1):
+            diagnostics[f"H_{i}"], diagnostics[f"L_{i}"] = e.H, e.L
+        return {**commands, **{name: diagnostics[name] for name in DIAGNOSTIC_NAMES}}
+
+    # -- step 1: estimates -------------------------------------------------------------------
+    def estimates(self, sensors: Mapping[str, float]) -> tuple[Estimate, Estimate, Estimate]:
+        """As the paper: alpha of the front beams is the front module's inclination relative to
+        the rear one (the bend angle), l runs from the middle axle; the rear beam's l runs from
+        the rear axle, and its module is its own reference (alpha = 0)."""
+        return (self.front_estimate(sensors, 1, sensors["bend_angle"]),
+                self.front_estimate(sensors, 2, sensors["bend_angle"]),
+                self.rear_estimate(sensors))
+
+    def front_estimate(self, sensors: Mapping[str, float], i: int, alpha: float) -> Estimate:
+        finder = self.v.rangefinders[i - 1]
+        l = self.v.axle_spacing + sensors["ext_front"] + finder.mount_x
+        return estimate(self.v.wheel_radius, l, sensors[f"range_{i}"], alpha, finder.angle, self.v.range_max)
+
+    def rear_estimate(self, sensors: Mapping[str, float]) -> Estimate:
+        finder = self.v.rangefinders[2]
+        return estimate(self.v.wheel_radius, finder.mount_x, sensors["range_3"], 0.0, finder.angle,
+                        self.v.range_max)
+
+    def world_estimate(self, sensors: Mapping[str, float], i: int) -> Estimate:
+        """A front beam in the world's vertical: alpha is the front module's measured pitch, so H
+        is the hit point's height above the middle wheels' contact and x its distance ahead of
+        the middle axle, however the vehicle is pitched."""
+        return self.front_estimate(sensors, i, sensors["incl_front_pitch"])
+
+    # -- odometry ----------------------------------------------------------------------------
+    def update_odometry(self, sensors: Mapping[str, float]) -> None:
+        """The middle axle's travel from one wheel pair that rolls on the ground (the stage says
+        which): a wheel's speed is relative to its module, so the module's pitch change is taken
+        off; from the rear or front pair the axle spacing's horizontal change is added."""
+        if self.previous is None:
+            return
+        r, dt, prev = self.v.wheel_radius, self.s.period, self.previous
+        group = self.odometry
+        rolled = 0.5 * (wheel_group_speed(sensors, group) + wheel_group_speed(prev, group)) * dt
+        if group == "front":
+            pitch, spacing = "incl_front_pitch", "ext_front"
+        else:
+            pitch, spacing = "incl_rear_pitch", "ext_rear"
+        travel = r * (rolled - (sensors[pitch] - prev[pitch]))
+
+        def reach(s: Mapping[str, float]) -> float:
+            return (self.v.axle_spacing + s[spacing]) * math.cos(s[pitch])
+        if group == "rear":
+            travel += reach(sensors) - reach(prev)
+        elif group == "front":
+            travel -= reach(sensors) - reach(prev)
+        self.middle_x += travel
+
+    # -- step 2: mode selection (Fig. 3) -----------------------------------------------------
+    def select_mode(self, t: float, sensors: Mapping[str, float], estimates) -> None:
+        th = self.s.thresholds
+        if self.mode != EMERGENCY_STOP and max(abs(sensors["incl_front_roll"]),
+                                               abs(sensors["incl_rear_roll"])) > th["roll_limit"]:
+            self.enter(EMERGENCY_STOP, t)
+            return
+        if self.mode == EMERGENCY_STOP:
+            return
+        if self.mode != NOMINAL:
+            if t - self.stage_start > self.s.stage_timeout:  # a stage that cannot finish: the safe state
+                self.enter(EMERGENCY_STOP, t)
+            return
+        e1, e2, _ = estimates
+        if e2.hit and abs(e2.H) <= th["ground"]:
+            self.last_ground_x2 = self.middle_x + e2.x
+        wanted = self.classify(e1, e2)
+        self.candidate_count = self.candidate_count + 1 if wanted == self.candidate else 1
+        self.candidate = wanted
+        if wanted != NOMINAL and self.candidate_count >= self.s.confirm_samples:
+            self.record_obstacle(wanted, e1, e2)
+            self.enter(wanted, t)
+
+    def classify(self, e1: Estimate, e2: Estimate) -> int:
+        """Fig. 3 from nominal. A depression between -r and -r/2 (the paper leaves it open) is
+        driven as a descent: a controlled descent is safe at any depth. The +-0.56 m limit bounds
+        steps and descents; a ditch is bridged whatever its depth."""
+        th, r = self.s.thresholds, self.v.wheel_radius
+        H2 = e2.H
+        if H2 > th["step"]:
+            return EMERGENCY_STOP if H2 > th["stop_height"] else STEP_CLIMB
+        if H2 < th["depression"]:
+            if H2 < th["ditch_depth"] and e1.hit and e1.H - H2 > th["wall"]:
+                if self.ditch_width(e1) <= self.v.spacing_max:
+                    return DITCH_CROSSING
+            return EMERGENCY_STOP if -H2 > th["stop_height"] else STEP_DESCENT
+        return NOMINAL
+
+    def ditch_width(self, e1: Estimate) -> float:
+        """The far wall's distance (rangefinder 1) from the near edge (where rangefinder 2 last
+        saw level ground): the paper's L1 test, taken from the edge rather than the sensor."""
+        edge = self.last_ground_x2 if self.last_ground_x2 is not None else self.middle_x + e1.x
+        return self.middle_x + e1.x - edge
+
+    def record_obstacle(self, mode: int, e1: Estimate, e2: Estimate) -> None:
+        edge = self.last_ground_x2 if self.last_ground_x2 is not None else self.middle_x + e2.x
+        if mode == STEP_DESCENT:
+            self.obstacle = {"edge_x": edge, "depth": -e2.H}
+        elif mode == DITCH_CROSSING:
+            self.obstacle = {"edge_x": edge, "far_x": self.middle_x + e1.x}
+        else:
+            self.obstacle = {}
+
+    def enter(self, mode: int, t: float) -> None:
+        self.mode, self.stage = mode, 0
+        self.begin_stage(t)
+        self.candidate, self.candidate_count = NOMINAL, 0
+
+    def begin_stage(self, t: float) -> None:
+        self.stage_start = t
+        self.stage_memory = {}
+        self.stall_since = {}
+        self.gap_seen = False
+
+    # -- step 3: the task of the current stage ---------------------------------------------------
+    def stage_task(self, t: float, sensors: Mapping[str, float]) -> Task:
+        stages = self.stages[self.mode]
+        task, done = stages[self.stage](t, sensors)
+        if done and self.mode != EMERGENCY_STOP:
+            if self.stage + 1 < len(stages):
+                self.stage += 1
+                self.begin_stage(t)
+            else:
+                self.enter(NOMINAL, t)
+        elif done and self.stage + 1 < len(stages):
+            self.stage += 1
+            self.begin_stage(t)
+        return task
+
+    # helpers of the stages
+    def first_call(self) -> bool:
+        if "entered" in self.stage_memory:
+            return False
+        self.stage_memory["entered"] = 1.0
+        return True
+
+    def settled(self, name: str, t: float, error: float, rate: float, tolerance: float) -> bool:
+        """A drive has reached its goal, or has stopped short of it (a hard stop or the terrain)
+        for longer than the stall time."""
+        if abs(error) <= tolerance:
+            return True
+        if abs(rate) > 0.02:
+            self.stall_since.pop(name, None)
+            return False
+        since = self.stall_since.setdefault(name, t)
+        return t - since >= self.s.tolerances["stall_time"]
+
+    def extension_settled(self, side: str, goal: float, t: float, sensors: Mapping[str, float]) -> bool:
+        return self.settled(f"ext_{side}", t, sensors[f"ext_{side}"] - goal, sensors[f"ext_{side}_rate"],
+                            self.s.tolerances["extension"])
+
+    def bend_settled(self, goal: float, t: float, sensors: Mapping[str, float]) -> bool:
+        return self.settled("bend", t, sensors["bend_angle"] - goal, sensors["bend_rate"],
+                            self.s.tolerances["angle"])
+
+    def front_length(self, sensors: Mapping[str, float]) -> float:
+        return self.v.axle_spacing + sensors["ext_front"]
+
+    def rear_length(self, sensors: Mapping[str, float]) -> float:
+        return self.v.axle_spacing + sensors["ext_rear"]
+
+    def counterweight(self, t: float, sensors: Mapping[str, float]) -> tuple[Task, bool]:
+        """The rear module extends fully first: it is the counterweight of every maneuver
+        (feasibility study). The wheels hold; formula (3) rolls the rear ones back with it."""
+        self.odometry = "middle"
+        task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED}, bend=0.0,
+                    bend_rate=self.s.speeds["lift_rate"], ext_rear=self.v.extension_max)
+        return task, self.extension_settled("rear", self.v.extension_max, t, sensors)
+
+    # -- nominal (Fig. 5 pos 1) ------------------------------------------------------------------
+    def nominal(self, t: float, sensors: Mapping[str, float]) -> tuple[Task, bool]:
+        """Modules retracted, bend joint, front and middle wheels passive; the rear wheels drive."""
+        self.odometry = "middle"
+        return Task(wheels={"rear": self.s.cruise_speed}), False
+
+    # -- step climb (Fig. 5 pos 1-5) -------------------------------------------------------------
+    def climb_counterweight(self, t, sensors):
+        return self.counterweight(t, sensors)
+
+    def climb_lift_front(self, t, sensors):
+        """Pos 2: the front module rises until a beam passes the wall's top edge -- the sharp
+        change of the readings: its hit point jumps from the wall onto the top surface. That
+        gives the step height, and the bend angle that lifts the front wheels clear of it."""
+        c, th = self.s.climb, self.s.thresholds
+        m = self.stage_memory
+        if self.first_call():
+            m["wall_x"] = self.middle_x + self.world_estimate(sensors, 2).x
+            m["height"] = 0.0
+        wall = m["wall_x"] - self.middle_x
+        for i in (1, 2):
+            e = self.world_estimate(sensors, i)
+            if not e.hit:
+                continue
+            if e.x <= wall + c["wall_tolerance"]:
+                m["height"] = max(m["height"], e.H)
+            elif e.x >= wall + c["top_margin"] and "goal" not in m:
+                m["height"] = max(m["height"], e.H)
+                lift = min(1.0, (m["height"] + c["lift_clearance"]) / self.front_length(sensors))
+                m["goal"] = min(math.asin(lift), c["lift_max"])
+        if m["height"] > th["stop_height"] or sensors["incl_rear_pitch"] > c["tip_pitch"]:
+            self.enter(EMERGENCY_STOP, t)    # too high to climb, or the vehicle starts tipping back
+            return self.emergency_halt(t, sensors)
+        self.odometry = "middle"
+        goal = m.get("goal", c["lift_max"])
+        task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=goal, bend_rate=self.s.speeds["lift_rate"],
+                    ext_rear=self.v.extension_max)
+        if "goal" not in m and sensors["bend_angle"] >= c["lift_max"] - self.s.tolerances["angle"]:
+            self.enter(EMERGENCY_STOP, t)    # raised as far as allowed and the top is still not seen
+            return self.emergency_halt(t, sensors)
+        if "goal" in m and sensors["bend_angle"] >= goal - self.s.tolerances["angle"]:
+            self.obstacle = {"wall_x": m["wall_x"], "height": m["height"], "lift": goal}
+            return task, True
+        return task, False
+
+    def climb_extend_front(self, t, sensors):
+        """Pos 2, continued: the raised front module extends (the front wheels reach further)."""
+        self.odometry = "middle"
+        task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=self.obstacle["lift"],
+                    bend_rate=self.s.speeds["lift_rate"], ext_front=self.v.extension_max,
+                    ext_rear=self.v.extension_max, front_anchor=False)
+        return task, self.extension_settled("front", self.v.extension_max, t, sensors)
+
+    def climb_approach(self, t, sensors):
+        """Drive on with the front raised until the front wheels, set down, would land the
+        landing margin beyond the edge."""
+        o, c = self.obstacle, self.s.climb
+        self.odometry = "middle"
+        reach = self.front_length(sensors)
+        landing = reach * math.cos(math.asin(min(1.0, o["height"] / reach)))
+        task = Task(wheels={"rear": self.s.speeds["creep"]}, bend=o["lift"], bend_rate=self.s.speeds["lift_rate"],
+                    ext_front=self.v.extension_max, ext_rear=self.v.extension_max)
+        return task, self.middle_x + landing - o["wall_x"] >= c["landing_margin"]
+
+    def climb_land_front(self, t, sensors):
+        """Pos 3: the frame straightens; the front wheels land on the top and the bend, pressing
+        them down, lifts the middle axle. The rear wheel task is raised by the bend's angular
+        speed (paper). Ends when the front module lies level; if the middle module has not risen
+        then, the front wheels missed the top: emergency stop."""
+        o, c, tol = self.obstacle, self.s.climb, self.s.tolerances
+        self.odometry = "rear"
+        task = Task(wheels={"rear": BRAKED}, bend=self.v.bend_min, bend_rate=self.s.speeds["land_rate"],
+                    ext_front=self.v.extension_max, ext_rear=self.v.extension_max,
+                    rear_speedup=c["straighten_speedup"])
+        if sensors["incl_front_pitch"] > c["front_level"]:
+            return task, False
+        risen = math.asin(min(1.0, o["height"] / self.rear_length(sensors)))
+        if sensors["incl_rear_pitch"] < 0.5 * risen - tol["level"]:
+            self.enter(EMERGENCY_STOP, t)
+            return self.emergency_halt(t, sensors)
+        return task, True
+
+    def climb_middle_over_edge(self, t, sensors):
+        """Pos 4: rear and front wheels drive, the bend keeps the front module level (so the middle
+        wheels ride just above the top), until the middle axle is past the edge."""
+        o, c = self.obstacle, self.s.climb
+        self.odometry = "rear"
+        bend = c["front_level"] - sensors["incl_rear_pitch"]
+        task = Task(wheels={"front": self.s.speeds["creep"], "rear": self.s.speeds["creep"]}, bend=bend,
+                    bend_rate=self.s.speeds["land_rate"], ext_front=self.v.extension_max,
+                    ext_rear=self.v.extension_max)
+        return task, self.middle_x >= o["wall_x"] + c["middle_past_edge"]
+
+    def climb_pull_up_rear(self, t, sensors):
+        """Pos 5: the rear module retracts while the bend pitches the front slightly up (its
+        reaction lifts the rear); all wheels drive. Ends with the middle module level and the
+        rear module retracted: the rear wheels are up."""
+        c, tol = self.s.climb, self.s.tolerances
+        self.odometry = "middle"
+        creep = self.s.speeds["creep"]
+        task = Task(wheels={"front": creep, "middle": creep, "rear": creep},
+                    bend=c["rear_lift_pitch"] - sensors["incl_rear_pitch"], bend_rate=self.s.speeds["land_rate"],
+                    ext_front=self.v.extension_max, ext_rear=0.0, front_anchor=False)
+        done = sensors["ext_rear"] <= tol["extension"] and abs(sensors["incl_rear_pitch"]) <= tol["level"]
+        return task, done
+
+    # -- step descent (Fig. 5 pos 6-8) -----------------------------------------------------------
+    # The paper's literal sequence (both modules extended, bend passive) jams the front frame on
+    # the step corner (feasibility study); this is the variant that works: rear extended, front
+    # rigid and level to the edge, front lowered, over the edge, middle lowered on a soft bend.
+    def descent_counterweight(self, t, sensors):
+        return self.counterweight(t, sensors)
+
+    def descent_to_edge(self, t, sensors):
+        """Pos 6: to the edge with the front module held rigid and level; the middle wheels
+        (passive) measure the travel."""
+        self.odometry = "middle"
+        task = Task(wheels={"rear": self.s.speeds["creep"]}, bend=0.0, bend_rate=self.s.speeds["lower_rate"],
+                    ext_rear=self.v.extension_max)
+        return task, self.middle_x >= self.obstacle["edge_x"] - self.s.descent["edge_gap"]
+
+    def descent_front_goal(self, sensors) -> float:
+        d = self.s.descent
+        drop = (self.obstacle["depth"] - d["front_clearance"]) / self.front_length(sensors)
+        return -math.asin(min(1.0, max(0.0, drop)))
+
+    def descent_lower_front(self, t, sensors):
+        """Pos 6-7: the front module is lowered until its wheels are just above the lower surface."""
+        self.odometry = "middle"
+        goal = self.descent_front_goal(sensors)
+        task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=goal, bend_rate=self.s.speeds["lower_rate"],
+                    ext_rear=self.v.extension_max)
+        return task, self.bend_settled(goal, t, sensors)
+
+    def descent_over_edge(self, t, sensors):
+        """Pos 7: front and middle wheel drives switch on too; over the edge until the middle axle
+        will land clear of the wall (beyond it by its wheel radius, the margin, and the rearward
+        shift that lowering it brings)."""
+        d, o = self.s.descent, self.obstacle
+        self.odometry = "rear"
+        creep = self.s.speeds["creep"]
+        rear = self.rear_length(sensors)
+        shift = rear * (1.0 - math.cos(math.asin(min(1.0, o["depth"] / rear))))
+        task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=self.descent_front_goal(sensors),
+                    bend_rate=self.s.speeds["lower_rate"], ext_rear=self.v.extension_max)
+        past = o["edge_x"] + self.v.wheel_radius + d["middle_past_edge"] + shift
+        return task, self.middle_x >= past
+
+    def descent_lower_middle(self, t, sensors):
+        """Pos 8: the bend regulator's gain drops tenfold and the bend opens, so the middle axle
+        sinks smoothly onto the lower surface; the rear wheels hold, front and middle roll."""
+        d, o, tol = self.s.descent, self.obstacle, self.s.tolerances
+        self.odometry = "rear"
+        pitch = math.asin(min(1.0, o["depth"] / self.rear_length(sensors)))
+        task = Task(wheels={"rear": BRAKED}, bend=pitch + tol["level"], bend_rate=self.s.speeds["lower_rate"],
+                    bend_gain=d["bend_gain_drop"], ext_rear=self.v.extension_max)
+        return task, sensors["incl_rear_pitch"] <= -pitch + tol["level"]
+
+    def descent_rear_down(self, t, sensors):
+        """Pos 8 to 1: the rear module retracts and the wheels drive on, the soft bend keeping the
+        front level, until rangefinder 3 sees ground under the rear wheels, level and retracted."""
+        d, tol, th = self.s.descent, self.s.tolerances, self.s.thresholds
+        self.odometry = "middle"
+        creep = self.s.speeds["creep"]
+        task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=-sensors["incl_rear_pitch"],
+                    bend_rate=self.s.speeds["lower_rate"], bend_gain=d["bend_gain_drop"], ext_rear=0.0,
+                    front_anchor=False)
+        ground = abs(self.rear_estimate(sensors).H) <= th["ground"]
+        level = abs(sensors["incl_rear_pitch"]) <= tol["level"]
+        return task, ground and level and sensors["ext_rear"] <= tol["extension"]
+
+    # -- ditch crossing (Fig. 5 pos 9-11) --------------------------------------------------------
+    def ditch_counterweight(self, t, sensors):
+        return self.counterweight(t, sensors)
+
+    def ditch_to_edge(self, t, sensors):
+        """To the near edge, the frame held straight."""
+        self.odometry = "middle"
+        task = Task(wheels={"rear": self.s.speeds["creep"]}, bend=0.0, bend_rate=self.s.speeds["lower_rate"],
+                    ext_rear=self.v.extension_max)
+        return task, self.middle_x >= self.obstacle["edge_x"] - self.s.ditch["edge_gap"]
+
+    def ditch_front_goal(self) -> float:
+        reach = self.obstacle["far_x"] + self.s.ditch["front_margin"] - self.middle_x - self.v.axle_spacing
+        return min(max(reach, 0.0), self.v.extension_max)
+
+    def ditch_extend_front(self, t, sensors):
+        """Pos 9: the front module extends across the ditch, until the front-middle support
+        distance spans it and the rangefinders see ground ahead of the front wheels."""
+        th = self.s.thresholds
+        self.odometry = "middle"
+        if self.first_call():
+            self.stage_memory["goal"] = self.ditch_front_goal()
+        goal = self.stage_memory["goal"]
+        task = Task(wheels={"middle": BRAKED, "rear": BRAKED, "front": BRAKED}, bend=0.0,
+                    bend_rate=self.s.speeds["lower_rate"], ext_front=goal, ext_rear=self.v.extension_max,
+                    front_anchor=False)
+        ground_ahead = abs(self.world_estimate(sensors, 2).H) <= th["ground"]
+        self.obstacle["front_extension"] = goal
+        return task, self.extension_settled("front", goal, t, sensors) and ground_ahead
+
+    def ditch_middle_across(self, t, sensors):
+        """Pos 10: the frame drives hold, the rear (and front) wheels drive: the middle module
+        moves across over the ditch, the weight shifting to the front."""
+        o, dt = self.obstacle, self.s.ditch
+        self.odometry = "rear"
+        creep = self.s.speeds["creep"]
+        task = Task(wheels={"front": creep, "rear": creep}, bend=0.0, bend_rate=self.s.speeds["lower_rate"],
+                    ext_front=o["front_extension"], ext_rear=self.v.extension_max)
+        return task, self.middle_x >= o["far_x"] + dt["middle_past_edge"]
+
+    def ditch_pull_in_rear(self, t, sensors):
+        """The rear module retracts (the front stays extended, longer than the rear, so the
+        vehicle cannot tip back when the rear wheels hang)."""
+        self.odometry = "middle"
+        task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED}, bend=0.0,
+                    bend_rate=self.s.speeds["lower_rate"], ext_front=self.obstacle["front_extension"], ext_rear=0.0)
+        return task, self.extension_settled("rear", 0.0, t, sensors)
+
+    def ditch_rear_across(self, t, sensors):
+        """Pos 11: drive on until rangefinder 3 has seen the gap and then ground under the rear
+        wheels."""
+        th = self.s.thresholds
+        self.odometry = "middle"
+        creep = self.s.speeds["creep"]
+        H3 = self.rear_estimate(sensors).H
+        if H3 < th["depression"]:
+            self.gap_seen = True
+        task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=0.0,
+                    bend_rate=self.s.speeds["lower_rate"], ext_front=self.obstacle["front_extension"], ext_rear=0.0)
+        return task, self.gap_seen and abs(H3) <= th["ground"]
+
+    # -- emergency stop ------------------------------------------------------------------------
+    def emergency_halt(self, t, sensors):
+        """Stop: every wheel held, the frame held where it is."""
+        self.odometry = "middle"
+        if self.first_call():
+            self.stage_memory.update(bend=sensors["bend_angle"], front=sensors["ext_front"],
+                                     rear=sensors["ext_rear"])
+        m = self.stage_memory
+        task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED}, bend=m["bend"],
+                    bend_rate=self.s.speeds["land_rate"], ext_front=m["front"], ext_rear=m["rear"])
+        still = max(abs(wheel_group_speed(sensors, g)) for g in ("front", "middle", "rear"))
+        return task, still * self.v.wheel_radius < 0.01
+
+    def emergency_straighten(self, t, sensors):
+        """Back to nominal configuration, the bend first (lowering a raised front before the
+        counterweight comes in keeps the vehicle from tipping back)."""
+        if self.first_call():
+            self.stage_memory.update(front=sensors["ext_front"], rear=sensors["ext_rear"])
+        m = self.stage_memory
+        task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED}, bend=0.0,
+                    bend_rate=self.s.speeds["land_rate"], ext_front=m["front"], ext_rear=m["rear"])
+        return task, self.bend_settled(0.0, t, sensors)
+
+    def emergency_retract(self, t, sensors):
+        """Then the modules retract; the vehicle stays stopped (Fig. 3: no way out)."""
+        task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED}, bend=0.0,
+                    bend_rate=self.s.speeds["land_rate"])
+        return task, False
