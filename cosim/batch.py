@@ -457,6 +457,8 @@ def run_batch(sweep: Sweep | str | Path, out_dir: str | Path | None = None, work
                          "coupling": sweep.coupling, "out_dir": str(out / run.run_id), "wall_limit": sweep.wall_limit,
                          "runner": runner, "run_plots": sweep.run_plots, "obstacles": list(run.obstacles),
                          "wheel_radius": run.wheel_radius})
+    if records:
+        progress_stream.write(f"{len(records)} of {len(runs)} runs already complete in {out}: skipped\n")
     bar = BatchProgress(len(runs), skipped=len(records), stream=progress_stream)
     for record in _execute(jobs, workers, scheduler, serial):
         records[record["run_id"]] = record
