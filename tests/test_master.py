@@ -159,6 +159,28 @@ def test_a_failing_fmu_ends_the_run_keeping_every_row_before(fmus, tmp_path, fai
     assert saved["outcome"] == "fault" and saved["reason"] == reason and saved["sim_time"] == 0.5
 
 
+def status_follower(fmus, ssp_dir, status):
+    """An integrator fed by the C FMU whose step returns `status` from t = 0.5 s on."""
+    return write_ssp(ssp_dir, [
+        ComponentSpec("a", fmus["integrator"], [real("u")], [real("x")], {"gain": 1.0}),
+        ComponentSpec("c", fmus["status"], [real("u")], [real("y")], {"status": status, "fail_at": 0.5}),
+    ], connections=[("a", "x", "c", "u"), ("c", "y", "a", "u")], step_size=STEP, stop_time=STOP)
+
+
+@pytest.mark.parametrize("status, name", [(2, "fmi2Discard"), (3, "fmi2Error"), (4, "fmi2Fatal")])
+def test_a_step_returning_discard_error_or_fatal_ends_the_run(fmus, tmp_path, status, name):
+    summary = simulate_ssp(status_follower(fmus, tmp_path / "ssp", status), out_dir=tmp_path / "run")
+    assert summary["outcome"] == "fault"
+    assert summary["reason"] == (f"component 'c', at t = 0.5 s: fmi2DoStep returned {name} "
+                                 "(FMU says: returning the status it was set to)")
+    assert len(read_trajectory(tmp_path / "run" / "trajectory.csv")) == 6
+
+
+def test_a_step_returning_warning_goes_on(fmus, tmp_path):
+    summary = simulate_ssp(status_follower(fmus, tmp_path / "ssp", 1), out_dir=tmp_path / "run")
+    assert summary["outcome"] == "completed" and summary["steps"] == 20
+
+
 def test_a_missing_fmu_file_is_named(oscillator_ssp, tmp_path):
     with pytest.raises(CosimError, match=r"component 'b': FMU file .*nowhere\.fmu does not exist"):
         simulate_ssp(oscillator_ssp, out_dir=tmp_path, fmu_overrides={"b": tmp_path / "nowhere.fmu"})
