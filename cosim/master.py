@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import functools
 import io
 import json
 import math
@@ -45,7 +46,7 @@ ALGORITHMS = ("jacobi", "gauss-seidel")
 OSP_ANNOTATION = "com.opensimulationplatform"
 STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
 FMI2_WARNING, FMI2_FATAL = 1, 4
-# FMI 2.0 types the master exchanges, with their ctypes and how an SSV value text converts.
+# FMI 2.0 types the master exchanges through connections, with their ctypes.
 EXCHANGED_TYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
 SETTABLE_CAUSALITIES = ("parameter", "input")
 # The time grid: t = start + n * step, compared with this tolerance (relative to the step).
@@ -222,6 +223,10 @@ class _FmuLog:
         return f" (FMU says: {kept[-1]})" if kept else ""
 
 
+def _status_name(status: int) -> str:
+    return STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else f"the illegal status {status}"
+
+
 class _Slave:
     """One FMU instance with its exchange buffers: value references and values of its outputs and
     connected inputs, per type, as ctypes arrays (one FMI call per type and step)."""
@@ -277,7 +282,7 @@ class _Slave:
         for type_name, (names, vrs, values, view) in self.out.items():
             status = self._get[type_name](self.fmu.component, vrs, len(names), values)
             if status > FMI2_WARNING:
-                self._fail(sim_time, f"fmi2Get{type_name} returned {STATUS_NAMES[status]}", status)
+                self._fail(sim_time, f"fmi2Get{type_name} returned {_status_name(status)}", status)
             if type_name == "Real" and not np.isfinite(view).all():
                 bad = names[int(np.flatnonzero(~np.isfinite(view))[0])]
                 raise FmuFault(self.name, bad, sim_time, f"output is {float(view[names.index(bad)])}")
@@ -286,12 +291,12 @@ class _Slave:
         for type_name, (names, vrs, values, _) in self.inp.items():
             status = self._set[type_name](self.fmu.component, vrs, len(names), values)
             if status > FMI2_WARNING:
-                self._fail(sim_time, f"fmi2Set{type_name} returned {STATUS_NAMES[status]}", status)
+                self._fail(sim_time, f"fmi2Set{type_name} returned {_status_name(status)}", status)
 
     def step(self, sim_time: float, step_size: float) -> None:
         status = self._do_step(self.fmu.component, sim_time, step_size, 1)
         if status > FMI2_WARNING:
-            self._fail(sim_time, f"fmi2DoStep returned {STATUS_NAMES[min(status, 5)]}", status)
+            self._fail(sim_time, f"fmi2DoStep returned {_status_name(status)}", status)
 
     def output_values(self) -> list:
         return [value for _, _, values, _ in self.out.values() for value in values]
@@ -317,7 +322,7 @@ class _Slave:
         try:
             function()
         except FMICallException as error:
-            self._fail(sim_time, f"{what} returned {STATUS_NAMES[min(error.status, 5)]}", error.status)
+            self._fail(sim_time, f"{what} returned {_status_name(error.status)}", error.status)
 
     def _fail(self, sim_time: float, problem: str, status: int) -> None:
         self.failed = status >= FMI2_FATAL
@@ -440,48 +445,36 @@ def simulate_ssp(ssp_dir: str | Path, stop_time: float | None = None, step_size:
             for slave in slaves.values():
                 slave.load(unzip_root)
             routes = _prepare_routes(system, slaves)
-            order = _stepping_order(system) if algorithm == "gauss-seidel" else list(slaves)
             columns = [f"{s.name}.{n}" for s in slaves.values() for n in s.column_names]
             writer = TrajectoryWriter(out_dir / "trajectory.csv", columns)
             _initialize(system, slaves, routes, start_time, stop_time)
         except CosimError as error:
             summary["reason"] = str(error)
             raise
+        if algorithm == "jacobi":
+            macro_step = functools.partial(_jacobi_step, list(slaves.values()), routes)
+        else:
+            sequence = [(slaves[name], [r for r in routes if r.target_owner == name])
+                        for name in _stepping_order(system)]
+            macro_step = functools.partial(_gauss_seidel_step, sequence)
         sim_time = start_time
         try:
             _write_row(writer, columns, slaves, sim_time)
-            n_steps = int(round((stop_time - start_time) / step_size))
-            routes_into = {name: [r for r in routes if r.target_owner == name] for name in slaves}
-            for n in range(1, n_steps + 1):
-                if algorithm == "jacobi":
-                    for route in routes:
-                        route.target[route.target_index] = route.source[route.source_index]
-                    for slave in slaves.values():
-                        slave.write_inputs(sim_time)
-                    for slave in slaves.values():
-                        slave.step(sim_time, step_size)
-                    next_time = _grid_time(start_time, n, step_size)
-                    for slave in slaves.values():
-                        slave.read_outputs(next_time)
-                else:
-                    next_time = _grid_time(start_time, n, step_size)
-                    for name in order:
-                        slave = slaves[name]
-                        for route in routes_into[name]:
-                            route.target[route.target_index] = route.source[route.source_index]
-                        slave.write_inputs(sim_time)
-                        slave.step(sim_time, step_size)
-                        slave.read_outputs(next_time)
+            for n in range(1, int(round((stop_time - start_time) / step_size)) + 1):
+                next_time = _grid_time(start_time, n, step_size)
+                macro_step(sim_time, step_size, next_time)
                 sim_time = next_time
-                summary["steps"] = n
+                summary.update(steps=n, sim_time=sim_time)
                 _write_row(writer, columns, slaves, sim_time)
                 if progress is not None:
                     progress(sim_time)
             summary.update(outcome="completed", reason="")
         except FmuFault as fault:
             summary["reason"] = str(fault)
-        summary["sim_time"] = sim_time
         return summary
+    except BaseException as error:  # interrupted, or a bug: the summary still says what happened
+        summary["reason"] = summary["reason"] or f"{type(error).__name__}: {error}"
+        raise
     finally:
         if writer is not None:
             writer.close()
@@ -492,6 +485,30 @@ def simulate_ssp(ssp_dir: str | Path, stop_time: float | None = None, step_size:
         if summary["wall_time"] > 0:
             summary["real_time_factor"] = (summary["sim_time"] - summary["start_time"]) / summary["wall_time"]
         (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+
+
+def _jacobi_step(slaves: list[_Slave], routes: list[_Route], sim_time: float, step_size: float,
+                 next_time: float) -> None:
+    """Every FMU steps on the outputs all of them had at sim_time."""
+    for route in routes:
+        route.target[route.target_index] = route.source[route.source_index]
+    for slave in slaves:
+        slave.write_inputs(sim_time)
+    for slave in slaves:
+        slave.step(sim_time, step_size)
+    for slave in slaves:
+        slave.read_outputs(next_time)
+
+
+def _gauss_seidel_step(sequence: list[tuple[_Slave, list[_Route]]], sim_time: float, step_size: float,
+                       next_time: float) -> None:
+    """The FMUs step one after another, each on the latest outputs of those before it."""
+    for slave, routes_in in sequence:
+        for route in routes_in:
+            route.target[route.target_index] = route.source[route.source_index]
+        slave.write_inputs(sim_time)
+        slave.step(sim_time, step_size)
+        slave.read_outputs(next_time)
 
 
 def _experiment(system: SystemStructure, stop_time: float | None,
