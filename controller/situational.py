@@ -158,8 +158,8 @@ class Controller:
             self.obstacle = {"edge_x": edge, "depth": -e2.H}
         elif mode == DITCH_CROSSING:
             self.obstacle = {"edge_x": edge, "far_x": self.middle_x + e1.x}
-        else:
-            self.obstacle = {}
+        else:  # rangefinder 2 is on the wall
+            self.obstacle = {"wall_x": self.middle_x + e2.x}
 
     def enter(self, mode: int, t: float) -> None:
         self.mode, self.stage = mode, 0
@@ -244,9 +244,8 @@ class Controller:
         c, th = self.s.climb, self.s.thresholds
         m = self.stage_memory
         if self.first_call():
-            m["wall_x"] = self.middle_x + self.world_estimate(sensors, 2).x
             m["height"] = 0.0
-        wall = m["wall_x"] - self.middle_x
+        wall = self.obstacle["wall_x"] - self.middle_x
         for i in (1, 2):
             e = self.world_estimate(sensors, i)
             if not e.hit:
@@ -268,7 +267,7 @@ class Controller:
             self.enter(EMERGENCY_STOP, t)    # raised as far as allowed and the top is still not seen
             return self.emergency_halt(t, sensors)
         if "goal" in m and sensors["bend_angle"] >= goal - self.s.tolerances["angle"]:
-            self.obstacle = {"wall_x": m["wall_x"], "height": m["height"], "lift": goal}
+            self.obstacle.update(height=m["height"], lift=goal)
             return task, True
         return task, False
 

@@ -1,0 +1,176 @@
+"""The controller's parts: PID saturation and anti-windup, the ramps, the speed correction of
+formula (3), the settings file and its errors, the baseline controller."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from controller import Controller, load_settings
+from controller.baseline import BaselineController
+from controller.drives import Drives, Task, corrected_wheel_speeds
+from controller.pid import PID, Ramp
+from controller.settings import DEFAULT_SETTINGS, Gains
+from interface.config import ConfigError
+from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, SENSOR_NAMES
+from interface.vehicle import load_vehicle
+
+PARAMS = load_vehicle()
+R = PARAMS["vehicle"]["wheel_radius"]
+
+
+def at_rest() -> dict[str, float]:
+    return {name: 0.0 for name in SENSOR_NAMES}
+
+
+# -- PID -------------------------------------------------------------------------------------
+def test_pid_output_saturates_at_the_actuator_limit():
+    pid = PID(Gains(kp=100.0, ki=10.0, kd=0.0), limit=60.0, period=0.01)
+    assert pid.step(10.0) == 60.0
+    assert pid.step(-10.0) == -60.0
+
+
+def test_pid_anti_windup_recovers_at_once_when_the_error_reverses():
+    gains, limit = Gains(kp=10.0, ki=50.0, kd=0.0), 60.0
+    guarded = PID(gains, limit, 0.01)
+    for _ in range(1000):            # 10 s saturated by a large error
+        guarded.step(20.0)
+    assert guarded.integral * gains.ki <= limit + 1e-9
+    # a plain integrator would hold 200 rad s of error (10000 N m of integral) and stay saturated for seconds
+    steps = 0
+    while guarded.step(-2.0) > 0.0:
+        steps += 1
+    assert steps < 100
+
+
+def test_pid_derivative_from_the_rate_and_the_gain_scale():
+    pid = PID(Gains(kp=2.0, ki=0.0, kd=0.5), limit=1e6, period=0.01)
+    assert pid.step(1.0, error_rate=-4.0) == pytest.approx(2.0 - 2.0)
+    assert pid.step(1.0, error_rate=0.0, gain_scale=0.1) == pytest.approx(0.2)  # the tenfold drop
+
+
+def test_ramp_moves_at_its_rate_and_stops_on_the_goal():
+    ramp = Ramp(0.0, 0.01)
+    for _ in range(50):
+        ramp.toward(1.0, 0.5)
+    assert ramp.value == pytest.approx(0.25)
+    assert ramp.rate == pytest.approx(0.5)
+    for _ in range(1000):
+        ramp.toward(1.0, 0.5)
+    assert ramp.value == 1.0 and ramp.rate == 0.0
+
+
+# -- formula (3) ----------------------------------------------------------------------------
+def test_speed_correction_rear_extension_rolls_the_rear_wheels_along():
+    omega0 = {"front": 1.0, "middle": 1.0, "rear": 1.0}
+    out = corrected_wheel_speeds(omega0, v_front=0.0, v_rear=0.1, r=0.2)
+    assert out == pytest.approx({"front": 1.0, "middle": 1.0, "rear": 0.5})
+    out = corrected_wheel_speeds(omega0, v_front=0.0, v_rear=-0.1, r=0.2)  # retracting: they speed up
+    assert out["rear"] == pytest.approx(1.5)
+
+
+def test_speed_correction_front_extension_brakes_middle_and_rear_wheels():
+    omega0 = {"front": 1.0, "middle": 1.0, "rear": 1.0}
+    out = corrected_wheel_speeds(omega0, v_front=0.1, v_rear=0.0, r=0.2)
+    assert out == pytest.approx({"front": 1.0, "middle": 0.5, "rear": 0.5})
+    out = corrected_wheel_speeds(omega0, v_front=-0.1, v_rear=0.0, r=0.2)
+    assert out == pytest.approx({"front": 1.0, "middle": 1.5, "rear": 1.5})
+    # front wheels off the ground: they roll out with the module, the others keep their task
+    out = corrected_wheel_speeds(omega0, v_front=0.1, v_rear=0.0, r=0.2, front_anchor=False)
+    assert out == pytest.approx({"front": 1.5, "middle": 1.0, "rear": 1.0})
+
+
+def test_drives_apply_the_correction_to_the_wheel_regulators():
+    settings = load_settings(PARAMS, 0.3)
+    drives = Drives(settings)
+    sensors = at_rest()
+    sensors["ext_rear_rate"] = 0.1   # the rear module extends while the wheels should hold
+    commands = drives.step(Task(wheels={"front": 0.0, "middle": 0.0, "rear": 0.0}), sensors)
+    assert commands["wheel_torque_5"] < 0.0 and commands["wheel_torque_6"] < 0.0  # rolled back along
+    assert commands["wheel_torque_3"] == 0.0 and commands["wheel_torque_1"] == 0.0
+    passive = drives.step(Task(wheels={"rear": 0.0}), sensors)
+    assert passive["wheel_torque_1"] == passive["wheel_torque_3"] == 0.0
+
+
+def test_bend_regulator_holds_against_a_deviation_and_is_passive_on_request():
+    drives = Drives(load_settings(PARAMS, 0.3))
+    sensors = at_rest()
+    drives.step(Task(bend=0.0, bend_rate=1.0), sensors)
+    sensors["bend_angle"] = -0.1     # the front module sags
+    assert drives.step(Task(bend=0.0, bend_rate=1.0), sensors)["torque_bend"] > 0.0
+    assert drives.step(Task(bend=None), sensors)["torque_bend"] == 0.0
+
+
+def test_every_command_within_the_actuator_limits():
+    settings = load_settings(PARAMS, 0.3)
+    drives = Drives(settings)
+    sensors = at_rest()
+    sensors.update(bend_angle=-1.5, ext_front=0.0, ext_rear=0.0)
+    for _ in range(200):
+        commands = drives.step(Task(wheels={"front": 2.0, "middle": 2.0, "rear": 2.0}, bend=1.5, bend_rate=10.0,
+                                    ext_front=0.2, ext_rear=0.2), sensors)
+    v = PARAMS["vehicle"]
+    assert max(abs(commands[f"wheel_torque_{i}"]) for i in range(1, 7)) == pytest.approx(v["wheel_torque_max"])
+    assert commands["torque_bend"] == pytest.approx(v["bend_torque_max"])
+    assert commands["force_ext_front"] == pytest.approx(v["extension_force_max"])
+
+
+# -- settings ---------------------------------------------------------------------------------
+def test_settings_scale_with_the_vehicle():
+    s = load_settings(PARAMS, 0.25)
+    assert s.period == 0.01 and s.cruise_speed == 0.25
+    assert s.thresholds["step"] == pytest.approx(R / 4)
+    assert s.thresholds["depression"] == pytest.approx(-R / 2)
+    assert s.thresholds["ditch_depth"] == pytest.approx(-R)
+    assert s.thresholds["stop_height"] == pytest.approx(0.56)
+    assert s.vehicle.spacing_max == pytest.approx(0.8)
+    big = load_vehicle(overrides={"vehicle": {"wheel_radius": 0.3}}, overrides_source="test")
+    assert load_settings(big, 0.3).thresholds["step"] == pytest.approx(0.075)
+
+
+def test_overrides_apply_and_unknown_keys_name_source_and_key():
+    s = load_settings(PARAMS, 0.3, overrides={"stage_timeout": 5, "pid": {"bend": {"kp": 10.0}}},
+                      overrides_source="scenarios/x.toml")
+    assert s.stage_timeout == 5.0 and s.bend_gains.kp == 10.0
+    with pytest.raises(ConfigError) as error:
+        load_settings(PARAMS, 0.3, overrides={"climb": {"lift_clarance_r": 0.3}}, overrides_source="scenarios/x.toml")
+    assert error.value.source == "scenarios/x.toml" and error.value.key == "climb.lift_clarance_r"
+    with pytest.raises(ConfigError, match="expected a number"):
+        load_settings(PARAMS, 0.3, overrides={"period": "fast"}, overrides_source="s")
+    with pytest.raises(ConfigError) as error:
+        load_settings(PARAMS, 0.3, overrides={"period": -0.01}, overrides_source="s")
+    assert error.value.key == "period"
+    with pytest.raises(ConfigError) as error:
+        load_settings(PARAMS, 0.3, overrides={"pid": {"wheel": {"ki": -1.0}}}, overrides_source="s")
+    assert error.value.key == "pid.wheel.ki"
+
+
+def test_broken_settings_files(tmp_path):
+    with pytest.raises(ConfigError, match="file not found"):
+        load_settings(PARAMS, 0.3, path=tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("period = \n")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_settings(PARAMS, 0.3, path=bad)
+    text = DEFAULT_SETTINGS.read_text().replace("creep = 0.12", 'creep = "slow"')
+    wrong = tmp_path / "wrong.toml"
+    wrong.write_text(text)
+    with pytest.raises(ConfigError) as error:
+        load_settings(PARAMS, 0.3, path=wrong)
+    assert error.value.key == "speeds.creep" and error.value.source == str(wrong)
+
+
+# -- the baseline -----------------------------------------------------------------------------
+def test_baseline_drives_the_rear_wheels_and_holds_the_frame_straight_and_retracted():
+    settings = load_settings(PARAMS, 0.3)
+    base = BaselineController(settings)
+    sensors = at_rest()
+    sensors.update(range_1=R / math.sin(math.radians(30)), range_2=R * math.sqrt(2), range_3=R * math.sqrt(2))
+    out = base.step(0.0, sensors)
+    assert set(out) == set(COMMAND_NAMES) | set(DIAGNOSTIC_NAMES)
+    assert out["wheel_torque_5"] > 0.0 and out["wheel_torque_1"] == out["wheel_torque_3"] == 0.0
+    sensors.update(bend_angle=0.2, ext_front=0.05, range_2=0.1)  # a step right ahead: the baseline ignores it
+    for k in range(1, 20):
+        out = base.step(k * 0.01, sensors)
+    assert out["mode"] == 0 and out["torque_bend"] < 0.0 and out["force_ext_front"] < 0.0
+    assert Controller(settings).step(0.0, sensors)["H_2"] == pytest.approx(out["H_2"])
