@@ -1,0 +1,173 @@
+"""The vehicle as an Exudyn kinematic tree with GeneralContact against the terrain.
+
+Links (one coordinate each, index = link):
+  0-5   floating base: x, y, z, yaw (Z), pitch (Y), roll (X); link 5 is the middle module
+  6     bend revolute (Y) at the middle axle, a massless arm
+  7     front module, prismatic along the bent arm, axle at axle_spacing + q
+  8     rear module, prismatic along the middle module, axle at -(axle_spacing - q): q <= 0
+  9-14  wheels 1..6 (front left, front right, middle left, middle right, rear left, rear right)
+Exudyn's positive rotation about +y lowers the nose, so the bend angle is -q6; the rear
+extension is -q8.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import exudyn as exu
+import exudyn.itemInterface as eii
+import numpy as np
+
+from .terrain import HALF_WIDTH, Profile, contact_mesh
+
+MIDDLE, BEND, FRONT, REAR = 5, 6, 7, 8
+WHEELS = (9, 10, 11, 12, 13, 14)
+WHEEL_PARENTS = (FRONT, FRONT, MIDDLE, MIDDLE, REAR, REAR)
+MODULES = (FRONT, MIDDLE, REAR)            # the order of geometry()["modules"]
+N_LINKS = 15
+# Drives in the order of interface.signals.COMMANDS: six wheels, front and rear extension,
+# bend; the sign turns the signal convention into the joint coordinate's.
+DRIVE_LINKS = WHEELS + (FRONT, REAR, BEND)
+DRIVE_SIGNS = np.array([1.0] * 6 + [1.0, -1.0, -1.0])
+# Body contact spheres per module, on its axis, from end to end (spacing about h/2).
+BODY_SPHERES = 9
+
+
+@dataclass
+class Model:
+    mbs: exu.MainSystem
+    tree: exu.ObjectIndex
+    contacts: tuple                    # GeneralContact of the wheels, of the module bodies
+    wheel_spheres: list[int]           # local indices in the wheel contact, wheel order
+    contact_stiffness: float           # effective (sphere and triangle in series)
+    contact_damping: float             # effective (parallel)
+    drive_limits: np.ndarray           # saturation of each drive, order of DRIVE_LINKS
+    initial_height: float              # middle axle z at start
+
+
+def _box_inertia(mass: float, lx: float, ly: float, lz: float) -> np.ndarray:
+    return mass / 12.0 * np.diag([ly**2 + lz**2, lx**2 + lz**2, lx**2 + ly**2])
+
+
+def _wheel_inertia(mass: float, radius: float, width: float) -> np.ndarray:
+    across = mass * (3 * radius**2 + width**2) / 12.0
+    return np.diag([across, 0.5 * mass * radius**2, across])
+
+
+def settled_sinkage(vehicle: dict, stiffness: float, gravity: float) -> float:
+    """Static wheel sinkage with the weight shared equally by the six wheels (the modules
+    and wheels are symmetric about the middle axle at nominal configuration)."""
+    total = 3 * vehicle["module_mass"] + 6 * vehicle["wheel_mass"]
+    return total * gravity / 6.0 / stiffness
+
+
+def build(mbs: exu.MainSystem, params: dict, profile: np.ndarray, friction: float) -> Model:
+    v, s = params["vehicle"], params["solver"]
+    r, spacing, track = v["wheel_radius"], v["axle_spacing"], v["track"]
+    g = s["gravity"]
+    k_eff = s["contact_stiffness"] / 2.0
+    d_eff = 2.0 * s["contact_damping"]
+
+    module_inertia = _box_inertia(v["module_mass"], v["module_length"], v["module_width"], v["module_height"])
+    wheel_inertia = _wheel_inertia(v["wheel_mass"], r, v["wheel_width"])
+    zero = np.zeros((3, 3))
+    jt = exu.JointType
+    joint_types = [jt.PrismaticX, jt.PrismaticY, jt.PrismaticZ, jt.RevoluteZ, jt.RevoluteY, jt.RevoluteX,
+                   jt.RevoluteY, jt.PrismaticX, jt.PrismaticX] + [jt.RevoluteY] * 6
+    parents = [-1, 0, 1, 2, 3, 4, MIDDLE, BEND, MIDDLE, *WHEEL_PARENTS]
+    offsets = [[0, 0, 0]] * 6 + [[0, 0, 0], [spacing, 0, 0], [-spacing, 0, 0]]
+    for side in (1, -1) * 3:  # left (+y) then right, per axle
+        offsets.append([0, side * track / 2, 0])
+    masses = [0.0] * 5 + [v["module_mass"], 0.0, v["module_mass"], v["module_mass"]] + [v["wheel_mass"]] * 6
+    inertias = [zero] * 5 + [module_inertia, zero, module_inertia, module_inertia] + [wheel_inertia] * 6
+
+    ground_z = Profile(profile).height_at(spacing)
+    sinkage = settled_sinkage(v, k_eff, g)
+    initial_height = ground_z + r - sinkage
+    q0 = np.zeros(N_LINKS)
+    q0[0], q0[2] = spacing, initial_height
+
+    node = mbs.AddNode(eii.NodeGenericODE2(referenceCoordinates=[0.0] * N_LINKS, initialCoordinates=q0.tolist(),
+                                           initialCoordinates_t=[0.0] * N_LINKS, numberOfODE2Coordinates=N_LINKS))
+    damping = np.zeros(N_LINKS)
+    damping[list(WHEELS)] = v["wheel_damping"]
+    damping[[FRONT, REAR]] = v["extension_damping"]
+    damping[BEND] = v["bend_damping"]
+    tree = mbs.AddObject(eii.ObjectKinematicTree(
+        nodeNumber=node, gravity=[0, 0, -g], baseOffset=[0, 0, 0], jointTypes=joint_types, linkParents=parents,
+        jointTransformations=exu.Matrix3DList([np.eye(3)] * N_LINKS), jointOffsets=exu.Vector3DList(offsets),
+        linkInertiasCOM=exu.Matrix3DList(inertias), linkCOMs=exu.Vector3DList([[0, 0, 0]] * N_LINKS), linkMasses=masses, jointForceVector=[0.0] * N_LINKS,
+        jointPositionOffsetVector=[0.0] * N_LINKS, jointVelocityOffsetVector=[0.0] * N_LINKS,
+        jointPControlVector=[0.0] * N_LINKS, jointDControlVector=damping.tolist()))
+
+    _add_joint_stops(mbs, node, v)
+
+    ground_marker = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=mbs.AddObject(eii.ObjectGround()),
+                                                      localPosition=[0, 0, 0]))
+    # Two contact sets against the same terrain. Wheels: sphere-sphere contact stays on, because
+    # with it off Exudyn also skips the sphere-triangle Jacobian and Newton diverges; the wheels
+    # never touch each other (axles stay >= axle_spacing apart). Bodies: their spheres overlap
+    # one another along the module, so sphere-sphere contact must be off there; their terrain
+    # contact then enters Newton without a Jacobian, acceptable for occasional body contact.
+    wheel_contact = _terrain_contact(mbs, ground_marker, profile, friction, s, sphere_sphere=True)
+    wheel_spheres = []
+    for link in WHEELS:
+        marker = mbs.AddMarker(eii.MarkerKinematicTreeRigid(objectNumber=tree, linkNumber=link,
+                                                            localPosition=[0, 0, 0]))
+        wheel_spheres.append(wheel_contact.AddSphereWithMarker(marker, r, s["contact_stiffness"],
+                                                               s["contact_damping"], 0))
+    body_contact = _terrain_contact(mbs, ground_marker, profile, friction, s, sphere_sphere=False)
+    body_radius = v["module_height"] / 2.0
+    reach = v["module_length"] / 2.0 - body_radius
+    for link in MODULES:
+        for x in np.linspace(-reach, reach, BODY_SPHERES):
+            marker = mbs.AddMarker(eii.MarkerKinematicTreeRigid(objectNumber=tree, linkNumber=link,
+                                                                localPosition=[float(x), 0, 0]))
+            body_contact.AddSphereWithMarker(marker, body_radius, s["contact_stiffness"], s["contact_damping"], 0)
+    for contact in (wheel_contact, body_contact):
+        _size_search_tree(contact, profile, r + spacing)
+
+    limits = np.array([v["wheel_torque_max"]] * 6 + [v["extension_force_max"]] * 2 + [v["bend_torque_max"]])
+    return Model(mbs=mbs, tree=tree, contacts=(wheel_contact, body_contact), wheel_spheres=wheel_spheres, contact_stiffness=k_eff,
+                 contact_damping=d_eff, drive_limits=limits, initial_height=initial_height)
+
+
+def _terrain_contact(mbs: exu.MainSystem, ground_marker: exu.MarkerIndex, profile: np.ndarray, friction: float,
+                     solver: dict, sphere_sphere: bool) -> exu.GeneralContact:
+    contact = mbs.AddGeneralContact()
+    contact.SetFrictionPairings(np.array([[friction]]))
+    contact.frictionProportionalZone = solver["friction_proportional_zone"]
+    contact.sphereSphereContact = sphere_sphere
+    points, triangles = contact_mesh(profile)
+    contact.AddTrianglesRigidBodyBased(rigidBodyMarkerIndex=ground_marker, contactStiffness=solver["contact_stiffness"],
+                                       contactDamping=solver["contact_damping"], frictionMaterialIndex=0,
+                                       pointList=points, triangleList=triangles, staticTriangles=True)
+    return contact
+
+
+def _size_search_tree(contact: exu.GeneralContact, profile: np.ndarray, reach_up: float) -> None:
+    """A search box around the terrain and anything the vehicle can reach above it."""
+    xs, zs = profile[:, 0], profile[:, 1]
+    margin = 1.0
+    contact.SetSearchTreeBox([xs.min() - margin, -HALF_WIDTH - margin, zs.min() - margin],
+                             [xs.max() + margin, HALF_WIDTH + margin, zs.max() + reach_up + margin])
+    cells_x = int(np.clip((xs.max() - xs.min()) / 0.4, 4, 400))
+    contact.SetSearchTreeCellSize([cells_x, 1, 4])
+
+
+def _add_joint_stops(mbs: exu.MainSystem, node: exu.NodeIndex, v: dict) -> None:
+    """Penalty spring-damper stops at both ends of the two prismatic joints and the bend."""
+    ground_coordinate = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=mbs.AddNode(eii.NodePointGround()),
+                                                               coordinate=0))
+    bend_min, bend_max = np.radians(v["bend_min_deg"]), np.radians(v["bend_max_deg"])
+    stops = [  # link, lower and upper limit of the joint coordinate, stiffness, damping
+        (FRONT, 0.0, v["extension_max"], v["stop_stiffness_linear"], v["stop_damping_linear"]),
+        (REAR, -v["extension_max"], 0.0, v["stop_stiffness_linear"], v["stop_damping_linear"]),
+        (BEND, -bend_max, -bend_min, v["stop_stiffness_angular"], v["stop_damping_angular"]),
+    ]
+    for link, lower, upper, stiffness, damping in stops:
+        joint = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node, coordinate=link))
+        state = mbs.AddNode(eii.NodeGenericData(initialCoordinates=[0.0, 0.0, 0.0], numberOfDataCoordinates=3))
+        mbs.AddObject(eii.ObjectConnectorCoordinateSpringDamperExt(
+            markerNumbers=[ground_coordinate, joint], nodeNumber=state, useLimitStops=True,
+            limitStopsLower=lower, limitStopsUpper=upper, limitStopsStiffness=stiffness,
+            limitStopsDamping=damping, frictionProportionalZone=1e-3))

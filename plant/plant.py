@@ -1,0 +1,248 @@
+"""The Plant: the vehicle model behind the step interface of docs/design.md."""
+from __future__ import annotations
+
+import math
+
+import exudyn as exu
+import numpy as np
+
+from interface.config import ConfigError
+from interface.scenario import Scenario
+from interface.signals import COMMAND_NAMES, GROUND_TRUTH_NAMES, PLANT_OUTPUTS, SENSOR_NAMES
+
+from . import model as m
+from .terrain import Profile
+
+# A coordinate beyond this [m or rad] means the solver has diverged.
+DIVERGED = 1e4
+# Relative tolerance for dt being a whole number of integrator steps.
+STEP_TOLERANCE = 1e-9
+
+
+class PlantError(RuntimeError):
+    """The simulation cannot go on (the solver diverged or failed); says at what time."""
+
+
+def _rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def pitch_roll(rotation: np.ndarray) -> tuple[float, float]:
+    """Pitch (nose up > 0) and roll (right side down > 0) of a body frame, as a two-axis
+    inclinometer measures them against gravity."""
+    axis = rotation[:, 0]
+    return math.atan2(axis[2], math.hypot(axis[0], axis[1])), math.atan2(rotation[2, 1], rotation[2, 2])
+
+
+class Kinematics:
+    """Poses of the modules and wheel centres from the tree's joint coordinates (the same
+    chain as plant.model builds)."""
+
+    def __init__(self, vehicle: dict):
+        self.spacing = vehicle["axle_spacing"]
+        self.half_track = vehicle["track"] / 2.0
+
+    def poses(self, q: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
+        """Axle centres and rotations of front, middle, rear module; wheel centres (6, 3)."""
+        r_mid = _rot_z(q[3]) @ _rot_y(q[4]) @ _rot_x(q[5])
+        r_front = r_mid @ _rot_y(q[m.BEND])
+        middle = q[:3]
+        front = middle + r_front[:, 0] * (self.spacing + q[m.FRONT])
+        rear = middle + r_mid[:, 0] * (q[m.REAR] - self.spacing)
+        axles, rotations = [front, middle, rear], [r_front, r_mid, r_mid]
+        wheels = np.array([axle + side * self.half_track * rot[:, 1]
+                           for axle, rot in zip(axles, rotations) for side in (1.0, -1.0)])
+        return axles, rotations, wheels
+
+
+class Plant:
+    """The vehicle on the scenario's terrain; see docs/design.md for the interface."""
+
+    def __init__(self, scenario: Scenario):
+        self._source = scenario.source
+        self._params = scenario.params
+        vehicle, sensors, solver = (scenario.params[k] for k in ("vehicle", "sensors", "solver"))
+        self._vehicle, self._sensors, self._solver_params = vehicle, sensors, solver
+        self._profile_points = np.asarray(scenario.profile, dtype=float)
+        self._profile = Profile(self._profile_points)
+        self._kinematics = Kinematics(vehicle)
+        self._rng = np.random.default_rng(sensors["seed"])
+        self._step = solver["step_size"]
+
+        self._container = exu.SystemContainer()
+        self._mbs = self._container.AddSystem()
+        self._model = m.build(self._mbs, scenario.params, self._profile_points, scenario.friction)
+        self._mbs.Assemble()
+        self._settings = self._simulation_settings()
+        self._solver = None
+        self._commands = np.zeros(len(COMMAND_NAMES))
+        self._steps_done = 0
+        self._closed = False
+        self._outputs = self._measure()
+
+    # -- the step interface -------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return self._steps_done * self._step
+
+    def set_inputs(self, inputs: dict[str, float]) -> None:
+        for name, value in inputs.items():
+            index = COMMAND_NAMES.index(name) if name in COMMAND_NAMES else None
+            if index is None:
+                raise KeyError(f"unknown plant input {name!r} (expected one of {', '.join(COMMAND_NAMES)})")
+            limit = self._model.drive_limits[index]
+            self._commands[index] = min(max(float(value), -limit), limit)
+
+    def advance(self, dt: float) -> None:
+        steps = round(dt / self._step)
+        if steps < 1 or abs(steps * self._step - dt) > STEP_TOLERANCE * max(dt, self._step):
+            raise ConfigError(self._source, "solver.step_size",
+                              f"the exchange step {dt!r} s must be a whole multiple of the integrator step "
+                              f"{self._step!r} s")
+        self._apply_commands()
+        end_time = (self._steps_done + steps) * self._step
+        if self._solver is None:
+            self._start_solver(end_time)
+        # SolveSteps runs (it.endTime - it.startTime) / step_size steps from the current state
+        self._solver.it.startTime = self.time
+        self._solver.it.endTime = end_time
+        try:
+            success = self._solver.SolveSteps(self._mbs, self._settings)
+        except Exception as error:  # Exudyn raises plain RuntimeError/SystemError on failure
+            raise PlantError(f"solver failed at t = {self.time:.4f} s: {error}") from error
+        q = self._coordinates()
+        if not success or not np.all(np.isfinite(q)) or np.max(np.abs(q[:3])) > DIVERGED:
+            raise PlantError(f"solver diverged between t = {self.time:.4f} s and {end_time:.4f} s")
+        self._steps_done += steps
+        self._outputs = self._measure()
+
+    def outputs(self) -> dict[str, float]:
+        return dict(self._outputs)
+
+    def geometry(self) -> dict:
+        axles, rotations, wheels = self._kinematics.poses(self._coordinates())
+        half_length = self._vehicle["module_length"] / 2.0
+        half_height = self._vehicle["module_height"] / 2.0
+        corners = np.array([[-half_length, 0, -half_height], [half_length, 0, -half_height],
+                            [half_length, 0, half_height], [-half_length, 0, half_height]])
+        modules = [(axle + corners @ rot.T)[:, [0, 2]] for axle, rot in zip(axles, rotations)]
+        return {"wheel_centres": wheels[:, [0, 2]], "wheel_radius": self._vehicle["wheel_radius"],
+                "modules": modules, "profile": self._profile_points.copy()}
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        if self._solver is not None:
+            self._solver.FinalizeSolver(self._mbs, self._settings)
+        self._container.Reset()
+        self._closed = True
+
+    # -- internals -------------------------------------------------------------------------
+    def _simulation_settings(self) -> exu.SimulationSettings:
+        p = self._solver_params
+        settings = exu.SimulationSettings()
+        settings.solutionSettings.writeSolutionToFile = False
+        settings.solutionSettings.writeInitialValues = False
+        settings.solutionSettings.sensorsWritePeriod = 1e9
+        settings.displayComputationTime = False
+        settings.displayStatistics = False
+        settings.displayGlobalTimers = False
+        ti = settings.timeIntegration
+        ti.verboseMode = 0
+        ti.simulateInRealtime = False
+        ti.adaptiveStep = True
+        ti.generalizedAlpha.spectralRadius = p["spectral_radius"]
+        ti.generalizedAlpha.computeInitialAccelerations = True
+        if p["integrator"] != "GeneralizedAlpha":
+            ti.explicitIntegration.dynamicSolverType = getattr(exu.DynamicSolverType, p["integrator"])
+        return settings
+
+    def _start_solver(self, first_end: float) -> None:
+        """The solver object is set up once; the first inputs are already in place, so the
+        initial accelerations see them."""
+        ti = self._settings.timeIntegration
+        ti.endTime = first_end
+        ti.numberOfSteps = round(first_end / self._step)
+        ti.startTime = 0.0
+        if self._solver_params["integrator"] == "GeneralizedAlpha":
+            self._solver = exu.MainSolverImplicitSecondOrder()
+        else:
+            self._solver = exu.MainSolverExplicit()
+        # the contact Jacobian covers only the active contacts: find them before the first one
+        for contact in self._model.contacts:
+            contact.UpdateContacts(self._mbs)
+        if not self._solver.InitializeSolver(self._mbs, self._settings):
+            raise PlantError("the solver could not be initialised at t = 0")
+
+    def _apply_commands(self) -> None:
+        forces = np.zeros(m.N_LINKS)
+        forces[list(m.DRIVE_LINKS)] = m.DRIVE_SIGNS * self._commands
+        self._mbs.SetObjectParameter(self._model.tree, "jointForceVector", forces)
+
+    def _coordinates(self) -> np.ndarray:
+        return np.asarray(self._mbs.systemData.GetODE2Coordinates())
+
+    def _measure(self) -> dict[str, float]:
+        """Every output at the current state; noise and dropout drawn once per sample."""
+        q = self._coordinates()
+        q_t = np.asarray(self._mbs.systemData.GetODE2Coordinates_t())
+        axles, rotations, wheels = self._kinematics.poses(q)
+        sensors, s = self._sensors, self._sensors
+
+        ranges = []
+        for module_index, mount, angle in ((0, s["range_1_mount_x"], s["range_1_angle_deg"]),
+                                           (0, s["range_2_mount_x"], s["range_2_angle_deg"]),
+                                           (2, s["range_3_mount_x"], s["range_3_angle_deg"])):
+            rot = rotations[module_index]
+            origin = axles[module_index] + mount * rot[:, 0]
+            theta = math.radians(angle)
+            direction = rot @ np.array([math.cos(theta), 0.0, -math.sin(theta)])
+            ranges.append(self._profile.ray_cast(origin[[0, 2]], direction[[0, 2]], s["range_max"]))
+        ranges = np.array(ranges)
+        if s["range_noise_std"] > 0:
+            ranges = ranges + self._rng.normal(0.0, s["range_noise_std"], 3)
+        if s["range_dropout"] > 0:
+            ranges[self._rng.random(3) < s["range_dropout"]] = s["range_max"]
+        ranges = np.clip(ranges, 0.0, s["range_max"])
+
+        inclinations = np.array([*pitch_roll(rotations[0]), *pitch_roll(rotations[2])])
+        if s["inclinometer_noise_std"] > 0:
+            inclinations = inclinations + self._rng.normal(0.0, s["inclinometer_noise_std"], 4)
+        joints = np.array([-q[m.BEND], q[m.FRONT], -q[m.REAR]])
+        if s["joint_noise_std"] > 0:
+            joints = joints + self._rng.normal(0.0, s["joint_noise_std"], 3)
+        sensor_values = [*ranges, *inclinations, joints[0], -q_t[m.BEND], joints[1], joints[2],
+                         q_t[m.FRONT], -q_t[m.REAR], *q_t[list(m.WHEELS)]]
+
+        pitch, roll = pitch_roll(rotations[1])
+        truth_values = [q[0], q[2], pitch, roll, axles[0][0], axles[2][0], *self._normal_forces(q, q_t, wheels)]
+        values = sensor_values + truth_values
+        names = SENSOR_NAMES + GROUND_TRUTH_NAMES
+        assert len(values) == len(names) == len(PLANT_OUTPUTS)
+        return {name: float(value) + 0.0 for name, value in zip(names, values)}  # + 0.0: no -0.0
+
+    def _normal_forces(self, q: np.ndarray, q_t: np.ndarray, wheels: np.ndarray) -> np.ndarray:
+        """Each wheel's normal contact force, from its penetration and penetration rate with
+        the contact law GeneralContact applies (stiffness in series, damping in parallel)."""
+        eps = 1e-6
+        _, _, ahead = self._kinematics.poses(q + eps * q_t)
+        velocities = (ahead - wheels) / eps
+        r = self._vehicle["wheel_radius"]
+        k, d = self._model.contact_stiffness, self._model.contact_damping
+        forces = np.zeros(len(wheels))
+        for i, (centre, velocity) in enumerate(zip(wheels[:, [0, 2]], velocities[:, [0, 2]])):
+            depth, normal = self._profile.contacts(centre, r)
+            rate = -normal @ velocity
+            forces[i] = np.sum(np.maximum(k * depth + d * rate, 0.0))
+        return forces
