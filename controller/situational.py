@@ -321,15 +321,17 @@ class Controller:
 
     def climb_pull_up_rear(self, t, sensors):
         """Pos 5: the rear module retracts while the bend pitches the front slightly up (its
-        reaction lifts the rear); all wheels drive. Ends with the middle module level and the
-        rear module retracted: the rear wheels are up."""
+        reaction lifts the rear); all wheels drive. Ends with the middle module level, the rear
+        module retracted and rangefinder 3 seeing ground under the rear wheels: they are up
+        (level alone is not enough: the bend's reaction can hold the rear wheels in the air)."""
         c, tol = self.s.climb, self.s.tolerances
         self.odometry = "middle"
         creep = self.s.speeds["creep"]
         task = Task(wheels={"front": creep, "middle": creep, "rear": creep},
                     bend=c["rear_lift_pitch"] - sensors["incl_rear_pitch"], bend_rate=self.s.speeds["land_rate"],
                     ext_front=self.v.extension_max, ext_rear=0.0, front_anchor=False)
-        done = sensors["ext_rear"] <= tol["extension"] and abs(sensors["incl_rear_pitch"]) <= tol["level"]
+        ground = abs(self.rear_estimate(sensors).H) <= self.s.thresholds["ground"]
+        done = ground and sensors["ext_rear"] <= tol["extension"] and abs(sensors["incl_rear_pitch"]) <= tol["level"]
         return task, done
 
     # -- step descent (Fig. 5 pos 6-8) -----------------------------------------------------------

@@ -263,6 +263,11 @@ def test_climb_ends_in_nominal_once_the_rear_module_is_up_and_retracted():
     sensors = LevelVehicle(FLAT).sensors()
     sensors.update(ext_rear=0.2, incl_rear_pitch=math.radians(20))
     assert ctrl.step(0.0, sensors)["mode"] == STEP_CLIMB
+    # level and retracted, but the rear wheels held in the air short of the wall: not yet
+    hanging = LevelVehicle([(-10.0, -0.25), (0.2, -0.25), (0.2, 0.0), (20.0, 0.0)]).sensors()  # wall 0.2 m ahead
+    hanging.update(incl_rear_pitch=math.radians(1))
+    assert abs(ctrl.rear_estimate(hanging).H) > R / 4
+    assert ctrl.step(0.005, hanging)["mode"] == STEP_CLIMB
     sensors.update(ext_rear=0.0, incl_rear_pitch=math.radians(1))
     ctrl.step(0.01, sensors)
     assert ctrl.step(0.02, sensors)["mode"] == NOMINAL
