@@ -78,6 +78,13 @@ class Controller:
         return estimate(self.v.wheel_radius, finder.mount_x, sensors["range_3"], 0.0, finder.angle,
                         self.v.range_max)
 
+    def rear_world_estimate(self, sensors: Mapping[str, float]) -> Estimate:
+        """The rear beam in the world's vertical (alpha the rear module's measured pitch): H is
+        the hit point's height above the rear wheels' lowest point."""
+        finder = self.v.rangefinders[2]
+        return estimate(self.v.wheel_radius, finder.mount_x, sensors["range_3"], sensors["incl_rear_pitch"],
+                        finder.angle, self.v.range_max)
+
     def world_estimate(self, sensors: Mapping[str, float], i: int) -> Estimate:
         """A front beam in the world's vertical: alpha is the front module's measured pitch, so H
         is the hit point's height above the middle wheels' contact and x its distance ahead of
@@ -320,18 +327,26 @@ class Controller:
         return task, self.middle_x >= o["wall_x"] + c["middle_past_edge"]
 
     def climb_pull_up_rear(self, t, sensors):
-        """Pos 5: the rear module retracts while the bend pitches the front slightly up (its
-        reaction lifts the rear); all wheels drive. Ends with the middle module level, the rear
-        module retracted and rangefinder 3 seeing ground under the rear wheels: they are up
-        (level alone is not enough: the bend's reaction can hold the rear wheels in the air)."""
-        c, tol = self.s.climb, self.s.tolerances
+        """Pos 5: the rear module retracts while the bend turns the front slightly up: with the
+        front wheels on the top, its reaction lifts the rear module, whose wheels clear the edge
+        as the wheels drive on. The bend goal is bounded (front module at most rear_lift above the
+        middle one) or the reaction would swing the rear up and over. Once rangefinder 3 sees the
+        top just under the rear wheels, with the middle module level, the bend goes passive and the
+        wheels settle. Ends with the middle
+        module level, the rear module retracted and ground under the rear wheels (level alone is
+        not enough: the reaction can hold the rear wheels in the air short of the wall)."""
+        c, tol, th = self.s.climb, self.s.tolerances, self.s.thresholds
         self.odometry = "middle"
         creep = self.s.speeds["creep"]
-        task = Task(wheels={"front": creep, "middle": creep, "rear": creep},
-                    bend=c["rear_lift_pitch"] - sensors["incl_rear_pitch"], bend_rate=self.s.speeds["land_rate"],
-                    ext_front=self.v.extension_max, ext_rear=0.0, front_anchor=False)
-        ground = abs(self.rear_estimate(sensors).H) <= self.s.thresholds["ground"]
-        done = ground and sensors["ext_rear"] <= tol["extension"] and abs(sensors["incl_rear_pitch"]) <= tol["level"]
+        H3 = self.rear_world_estimate(sensors).H
+        middle_level = sensors["incl_rear_pitch"] <= tol["level"]
+        rear_over_top = middle_level and H3 >= -2 * th["ground"]
+        bend = None if rear_over_top else c["rear_lift_pitch"] - max(sensors["incl_rear_pitch"], 0.0)
+        task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=bend,
+                    bend_rate=self.s.speeds["land_rate"], ext_front=self.v.extension_max, ext_rear=0.0,
+                    front_anchor=False)
+        done = (abs(H3) <= th["ground"] and sensors["ext_rear"] <= tol["extension"]
+                and abs(sensors["incl_rear_pitch"]) <= tol["level"])
         return task, done
 
     # -- step descent (Fig. 5 pos 6-8) -----------------------------------------------------------
