@@ -273,3 +273,13 @@ def test_real_runs_of_plant_and_controller(tmp_path):
         summary = json.loads((run_dir / "summary.json").read_text())
         assert summary["friction"] == record["values"]["terrain.friction"]
         assert (run_dir / "trajectory.csv").stat().st_size > 1000
+
+
+def test_controller_keys_are_checked_by_the_controller_before_anything_runs(tmp_path):
+    good = write_sweep(tmp_path, '[grid]\n"controller.thresholds.step_r" = [0.2, 0.3]\n')
+    runs = expand_runs(load_sweep(good))
+    assert [r.scenario["controller"]["thresholds"]["step_r"] for r in runs] == [0.2, 0.3]
+    bad = write_sweep(tmp_path, '[grid]\n"controller.thresholds.stepr" = [0.2]\n', "bad.toml")
+    with pytest.raises(ConfigError) as error:
+        expand_runs(load_sweep(bad))
+    assert error.value.key == "thresholds.stepr" and "bad.toml (run 0" in error.value.source
