@@ -64,11 +64,13 @@ class SignalResult:
 
     def describe(self) -> str:
         unit = ALL_SIGNALS[self.name].unit
-        widths = f"tube +-{self.tolerance['value']:g} {unit}, +-{self.tolerance['time']:g} s"
+        def amount(value: float) -> str:  # unit "1" is a count (the mode): no unit shown
+            return f"{value:.4g}" if unit == "1" else f"{value:.4g} {unit}"
+        widths = f"tube +-{amount(self.tolerance['value'])}, +-{self.tolerance['time']:g} s"
         if self.inside:
             return f"{self.name:<12} inside ({widths})"
         return (f"{self.name:<12} LEFT ITS TUBE from t = {self.first_out:.2f} s to {self.last_out:.2f} s "
-                f"({self.samples_out} samples); worst at t = {self.worst_time:.2f} s: {self.worst_excess:.4g} {unit} "
+                f"({self.samples_out} samples); worst at t = {self.worst_time:.2f} s: {amount(self.worst_excess)} "
                 f"outside (run {self.worst_run:.4g}, reference {self.worst_reference:.4g}; {widths})")
 
 
