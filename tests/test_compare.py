@@ -8,16 +8,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import tomli_w
 
 from cosim.compare import add_compare_command, check_tolerances, compare_files, compare_run, plot_failures
 from cosim.reference import CASES_FILE, default_tolerances, load_cases, write_reference_csv
 from cosim.trajectory import TrajectoryWriter, read_trajectory
-from interface.config import ConfigError
+from interface.config import REPO_ROOT, ConfigError
 from interface.signals import ALL_SIGNALS
 
 TOLERANCES = default_tolerances()
 SIGNALS = tuple(TOLERANCES)
 DT = 0.01
+REPO_ROOT_SCENARIO = REPO_ROOT / "sweeps" / "bench_base.toml"
 MODE_SWITCH = (3.0, 6.0)   # the reference is in mode 1 between these times
 
 
@@ -177,3 +179,22 @@ def test_bad_case_names_file_and_key(tmp_path):
                      '[cases.a]\nscenario = "scenarios/none.toml"\ncoupling = "cosim"\n')
     with pytest.raises(ConfigError, match=r"cases.a.scenario: no scenario file"):
         load_cases(cases)
+
+
+def test_reference_update_then_an_identical_run_passes(tmp_path):
+    """A real standalone run becomes a reference; running it again stays inside every tube."""
+    from cosim.reference import update_references
+    from cosim.run import run_scenario
+
+    cases = tmp_path / "cases.toml"
+    cases.write_text(tomli_w.dumps({"tolerances": TOLERANCES})
+                     + '[cases.short]\nscenario = "sweeps/bench_base.toml"\ncoupling = "standalone"\n'
+                       '[cases.short.tolerances]\nx = {time = 0.1, value = 0.01}\n')
+    meta = update_references(["short"], cases, out_dir=tmp_path)["short"]
+    assert meta["tolerances"]["x"] == {"time": 0.1, "value": 0.01} and meta["coupling"] == "standalone"
+    assert meta["command"] == "python -m cosim reference update short"
+    assert json.loads((tmp_path / "short.json").read_text()) == meta
+    assert read_trajectory(tmp_path / "short.csv")["time"][-1] == pytest.approx(6.0)
+    run_scenario(REPO_ROOT_SCENARIO, coupling="standalone", out_dir=tmp_path / "again", plots=False)
+    comparison = compare_run(tmp_path / "again", tmp_path / "short.csv")
+    assert comparison.passed and not comparison.warnings, comparison.report()
