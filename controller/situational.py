@@ -183,15 +183,12 @@ class Controller:
     def stage_task(self, t: float, sensors: Mapping[str, float]) -> Task:
         stages = self.stages[self.mode]
         task, done = stages[self.stage](t, sensors)
-        if done and self.mode != EMERGENCY_STOP:
+        if done:
             if self.stage + 1 < len(stages):
                 self.stage += 1
                 self.begin_stage(t)
-            else:
+            elif self.mode != EMERGENCY_STOP:   # the last stage of an obstacle mode: back to nominal
                 self.enter(NOMINAL, t)
-        elif done and self.stage + 1 < len(stages):
-            self.stage += 1
-            self.begin_stage(t)
         return task
 
     # helpers of the stages
@@ -206,7 +203,7 @@ class Controller:
         for longer than the stall time."""
         if abs(error) <= tolerance:
             return True
-        if abs(rate) > 0.02:
+        if abs(rate) > self.s.tolerances["stall_rate"]:
             self.stall_since.pop(name, None)
             return False
         since = self.stall_since.setdefault(name, t)
@@ -486,7 +483,7 @@ class Controller:
         task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED}, bend=m["bend"],
                     bend_rate=self.s.speeds["land_rate"], ext_front=m["front"], ext_rear=m["rear"])
         still = max(abs(wheel_group_speed(sensors, g)) for g in ("front", "middle", "rear"))
-        return task, still * self.v.wheel_radius < 0.01
+        return task, still * self.v.wheel_radius < self.s.tolerances["still_speed"]
 
     def emergency_straighten(self, t, sensors):
         """Back to nominal configuration, the bend first (lowering a raised front before the
