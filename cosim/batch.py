@@ -584,7 +584,9 @@ def plot_batch(out: Path, records: Sequence[Mapping[str, Any]], sweep: Sweep, sw
             if missed.any():
                 ax.scatter(sizes[missed], np.zeros(missed.sum()), marker="x", s=60,
                            label=f"{kind or 'obstacle'}: not crossed")
-        ax.set(xlabel=f"{sweep.size_key} [m]", ylabel="time to cross [s]",
+        size_label = ("obstacle size [m]: step height, descent depth, ditch width"
+                      if sweep.size_key == "obstacle_size" else sweep.size_key)
+        ax.set(xlabel=size_label, ylabel="time to cross [s]",
                title=f"{sweep.name}: front wheels at the obstacle to rear wheels past it")
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
