@@ -29,6 +29,7 @@ _RANGES: dict[str, tuple[float | None, float | None]] = {
     "solver.spectral_radius": (0.0, 1.0),
     "solver.contact_stiffness": (1e3, 1e9),
     "solver.friction_proportional_zone": (1e-5, 1.0),
+    "solver.newton_relative_tolerance": (1e-12, 1e-2),
 }
 _POSITIVE = {"vehicle.wheel_radius", "vehicle.wheel_width", "vehicle.wheel_mass", "vehicle.module_mass",
              "vehicle.module_length", "vehicle.module_height", "vehicle.module_width", "vehicle.extension_max"}

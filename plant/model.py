@@ -11,6 +11,7 @@ extension is -q8.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import exudyn as exu
@@ -41,7 +42,6 @@ class Model:
     contact_stiffness: float           # effective (sphere and triangle in series)
     contact_damping: float             # effective (parallel)
     drive_limits: np.ndarray           # saturation of each drive, order of DRIVE_LINKS
-    initial_height: float              # middle axle z at start
 
 
 def _box_inertia(mass: float, lx: float, ly: float, lz: float) -> np.ndarray:
@@ -58,6 +58,19 @@ def settled_sinkage(vehicle: dict, stiffness: float, gravity: float) -> float:
     and wheels are symmetric about the middle axle at nominal configuration)."""
     total = 3 * vehicle["module_mass"] + 6 * vehicle["wheel_mass"]
     return total * gravity / 6.0 / stiffness
+
+
+def initial_pose(terrain: Profile, vehicle: dict, sinkage: float) -> tuple[float, float, float]:
+    """Middle axle x, z and the pitch coordinate of the vehicle at rest, rear axle above x = 0,
+    on the straight line through the ground under the rear and the front axle (level ground
+    for every scenario; the slope tests use an inclined plane)."""
+    spacing = vehicle["axle_spacing"]
+    rise = terrain.height_at(2 * spacing) - terrain.height_at(0.0)
+    slope = math.atan2(rise, 2 * spacing)
+    clearance = (vehicle["wheel_radius"] - sinkage * math.cos(slope)) / math.cos(slope)
+    x = spacing * math.cos(slope)
+    z = terrain.height_at(0.0) + clearance + spacing * math.sin(slope)
+    return x, z, -slope  # a positive rotation about +y lowers the nose
 
 
 def build(mbs: exu.MainSystem, params: dict, profile: np.ndarray, friction: float) -> Model:
@@ -80,11 +93,8 @@ def build(mbs: exu.MainSystem, params: dict, profile: np.ndarray, friction: floa
     masses = [0.0] * 5 + [v["module_mass"], 0.0, v["module_mass"], v["module_mass"]] + [v["wheel_mass"]] * 6
     inertias = [zero] * 5 + [module_inertia, zero, module_inertia, module_inertia] + [wheel_inertia] * 6
 
-    ground_z = Profile(profile).height_at(spacing)
-    sinkage = settled_sinkage(v, k_eff, g)
-    initial_height = ground_z + r - sinkage
     q0 = np.zeros(N_LINKS)
-    q0[0], q0[2] = spacing, initial_height
+    q0[0], q0[2], q0[4] = initial_pose(Profile(profile), v, settled_sinkage(v, k_eff, g))
 
     node = mbs.AddNode(eii.NodeGenericODE2(referenceCoordinates=[0.0] * N_LINKS, initialCoordinates=q0.tolist(),
                                            initialCoordinates_t=[0.0] * N_LINKS, numberOfODE2Coordinates=N_LINKS))
@@ -128,7 +138,7 @@ def build(mbs: exu.MainSystem, params: dict, profile: np.ndarray, friction: floa
 
     limits = np.array([v["wheel_torque_max"]] * 6 + [v["extension_force_max"]] * 2 + [v["bend_torque_max"]])
     return Model(mbs=mbs, tree=tree, contacts=(wheel_contact, body_contact), wheel_spheres=wheel_spheres, contact_stiffness=k_eff,
-                 contact_damping=d_eff, drive_limits=limits, initial_height=initial_height)
+                 contact_damping=d_eff, drive_limits=limits)
 
 
 def _terrain_contact(mbs: exu.MainSystem, ground_marker: exu.MarkerIndex, profile: np.ndarray, friction: float,
@@ -137,6 +147,8 @@ def _terrain_contact(mbs: exu.MainSystem, ground_marker: exu.MarkerIndex, profil
     contact.SetFrictionPairings(np.array([[friction]]))
     contact.frictionProportionalZone = solver["friction_proportional_zone"]
     contact.sphereSphereContact = sphere_sphere
+    # a wheel on a step corner touches the edge of two triangles at one point: count it once
+    contact.excludeDuplicatedTrigSphereContactPoints = True
     points, triangles = contact_mesh(profile)
     contact.AddTrianglesRigidBodyBased(rigidBodyMarkerIndex=ground_marker, contactStiffness=solver["contact_stiffness"],
                                        contactDamping=solver["contact_damping"], frictionMaterialIndex=0,

@@ -152,16 +152,18 @@ class Plant:
     def _simulation_settings(self) -> exu.SimulationSettings:
         p = self._solver_params
         settings = exu.SimulationSettings()
-        settings.solutionSettings.writeSolutionToFile = False
-        settings.solutionSettings.writeInitialValues = False
-        settings.solutionSettings.sensorsWritePeriod = 1e9
-        settings.displayComputationTime = False
-        settings.displayStatistics = False
-        settings.displayGlobalTimers = False
+        settings.solution.file.write = False
+        settings.solution.file.writeInitialValues = False
+        settings.solution.sensors.active = False
+        settings.show.computationTime = False
+        settings.show.statistics = False
+        settings.show.globalTimers = False
         ti = settings.timeIntegration
         ti.verboseMode = 0
-        ti.simulateInRealtime = False
+        # a step whose Newton iteration fails (a contact switching between slip and the
+        # regularised zone) is retried with smaller steps inside the same exchange step
         ti.adaptiveStep = True
+        ti.newton.relativeTolerance = p["newton_relative_tolerance"]
         ti.generalizedAlpha.spectralRadius = p["spectral_radius"]
         ti.generalizedAlpha.computeInitialAccelerations = True
         if p["integrator"] != "GeneralizedAlpha":

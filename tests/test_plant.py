@@ -1,0 +1,246 @@
+"""The plant against physics: statics, friction, Newton's law, sensors, stops, convergence."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from interface.config import ConfigError
+from interface.scenario import scenario_from_dict
+from interface.signals import COMMAND_NAMES, PLANT_OUTPUTS
+from plant import Plant
+
+DT = 0.01
+WHEEL_SPEEDS = [n for n in (s.name for s in PLANT_OUTPUTS) if n.startswith("wheel_speed_")]
+WHEEL_TORQUES = [n for n in COMMAND_NAMES if n.startswith("wheel_torque_")]
+NORMAL_FORCES = [n for n in (s.name for s in PLANT_OUTPUTS) if n.startswith("fn_")]
+FORCE_EXT_FRONT, FORCE_EXT_REAR, TORQUE_BEND = COMMAND_NAMES[6:9]
+
+
+def scenario(friction=0.5, obstacles=(), solver=None, vehicle=None, profile=None):
+    data = {"name": "plant test", "end_time": 10.0, "goal_x": 3.0,
+            "terrain": {"friction": friction, "obstacles": list(obstacles)}}
+    if solver:
+        data["solver"] = solver
+    if vehicle:
+        data["vehicle"] = vehicle
+    result = scenario_from_dict(data)
+    if profile is not None:  # terrain the scenario files do not allow (no flat start)
+        result = dataclasses.replace(result, profile=np.asarray(profile, dtype=float))
+    return result
+
+
+def total_mass(vehicle):
+    return 3 * vehicle["module_mass"] + 6 * vehicle["wheel_mass"]
+
+
+def run(plant, seconds, inputs=None):
+    for _ in range(round(seconds / DT)):
+        if inputs:
+            plant.set_inputs(inputs(plant.outputs()) if callable(inputs) else inputs)
+        plant.advance(DT)
+    return plant.outputs()
+
+
+@pytest.fixture
+def flat():
+    plant = Plant(scenario())
+    yield plant
+    plant.close()
+
+
+def test_outputs_every_signal_and_rejects_unknown_inputs(flat):
+    out = flat.outputs()
+    assert set(out) == {s.name for s in PLANT_OUTPUTS}
+    assert all(isinstance(v, float) and math.isfinite(v) for v in out.values())
+    with pytest.raises(KeyError):
+        flat.set_inputs({"wheel_torque_7": 1.0})
+    geometry = flat.geometry()
+    assert geometry["wheel_centres"].shape == (6, 2)
+    assert [m.shape for m in geometry["modules"]] == [(4, 2)] * 3
+    # rear axle above x = 0, axles spaced as the parameters say, modules front to rear
+    np.testing.assert_allclose(geometry["wheel_centres"][:, 0], [1.2, 1.2, 0.6, 0.6, 0.0, 0.0], atol=1e-9)
+    assert geometry["modules"][0][:, 0].mean() > geometry["modules"][2][:, 0].mean()
+
+
+def test_rest_on_flat_ground_carries_the_weight_without_sinking_or_drifting(flat):
+    params = flat._params
+    weight = total_mass(params["vehicle"]) * params["solver"]["gravity"]
+    start = flat.outputs()
+    out = run(flat, 5.0)
+    assert sum(out[n] for n in NORMAL_FORCES) == pytest.approx(weight, rel=0.01)
+    sinkage = params["vehicle"]["wheel_radius"] - out["z"]
+    assert 0.0 < sinkage < 0.002
+    assert abs(out["x"] - start["x"]) < 1e-4
+    assert abs(out["z"] - start["z"]) < 1e-4
+    assert abs(out["pitch"]) < 1e-4
+    assert max(abs(out[n]) for n in WHEEL_SPEEDS) < 1e-3
+
+
+def _slope_plant(angle_deg, friction):
+    """On an inclined plane, wheels held by their motors: a stiff wheel-speed-zero law, as
+    a drive damping of 1e4 N m s/rad (integrated implicitly with the model)."""
+    slope = math.tan(math.radians(angle_deg))
+    return Plant(scenario(friction=friction, vehicle={"wheel_damping": 1e4},
+                          profile=[[-5.0, -5.0 * slope], [5.0, 5.0 * slope]]))
+
+
+def _downhill(a, b):
+    return math.hypot(b["x"] - a["x"], b["z"] - a["z"]) * (1.0 if b["x"] < a["x"] else -1.0)
+
+
+def test_held_wheels_stay_on_10_deg_and_slide_on_20_deg_at_friction_0_3():
+    friction, g = 0.3, 9.81
+    standing = _slope_plant(10.0, friction)
+    zone = standing._params["solver"]["friction_proportional_zone"]
+    start = standing.outputs()
+    run(standing, 1.0)
+    middle = standing.outputs()
+    run(standing, 1.0)
+    end = standing.outputs()
+    standing.close()
+    # regularised Coulomb friction creeps at zone * tan(a) / mu at most, and does not speed up
+    creep_limit = zone * math.tan(math.radians(10.0)) / friction
+    # (2 %: the held wheels themselves creep through the finite holding damping)
+    assert 0.0 <= _downhill(middle, end) < creep_limit * 1.02
+    assert _downhill(middle, end) <= _downhill(start, middle) + 1e-4
+
+    sliding = _slope_plant(20.0, friction)
+    run(sliding, 0.5)
+    first = sliding.outputs()
+    run(sliding, 1.0)
+    second = sliding.outputs()
+    sliding.close()
+    angle = math.radians(20.0)
+    acceleration = g * (math.sin(angle) - friction * math.cos(angle))
+    # from rest: 0.5 s to the first position, 1 s more to the second
+    predicted = acceleration * (1.5**2 - 0.5**2) / 2
+    assert _downhill(first, second) == pytest.approx(predicted, rel=0.1)
+
+
+def test_constant_wheel_torque_accelerates_as_newtons_law_predicts(flat):
+    v = flat._params["vehicle"]
+    torque, r = 3.0, v["wheel_radius"]
+    inertia = 0.5 * v["wheel_mass"] * r**2
+    effective_mass = total_mass(v) + 6 * inertia / r**2
+    run(flat, 0.5, dict.fromkeys(WHEEL_TORQUES, torque))
+    first_x, first_t = flat.outputs()["x"], flat.time
+    speeds_first = np.mean([flat.outputs()[n] for n in WHEEL_SPEEDS])
+    run(flat, 1.0, dict.fromkeys(WHEEL_TORQUES, torque))
+    out = flat.outputs()
+    speeds_second = np.mean([out[n] for n in WHEEL_SPEEDS])
+    # drive force less the viscous drive friction at the mean wheel speed
+    mean_speed = 0.5 * (speeds_first + speeds_second)
+    force = 6 * (torque - v["wheel_damping"] * mean_speed) / r
+    predicted = force / effective_mass
+    measured = (speeds_second - speeds_first) * r / (flat.time - first_t)
+    assert measured == pytest.approx(predicted, rel=0.05)
+    # and the body moves as the wheels roll
+    travelled = out["x"] - first_x
+    assert travelled == pytest.approx(0.5 * (speeds_first + speeds_second) * r * 1.0, rel=0.02)
+
+
+def _beam_origin_and_angle(plant, module, mount, angle_deg):
+    """Emission point and beam direction angle (x-z plane) from the drawn geometry."""
+    centres = plant.geometry()["wheel_centres"]
+    axle = centres[2 * module]
+    outline = plant.geometry()["modules"][module]
+    axis = outline[1] - outline[0]
+    pitch = math.atan2(axis[1], axis[0])
+    origin = axle + mount * np.array([math.cos(pitch), math.sin(pitch)])
+    return origin, pitch - math.radians(angle_deg)
+
+
+def test_rangefinders_match_the_analytic_beam_hit():
+    step_x, height = 1.75, 0.1
+    plant = Plant(scenario(obstacles=[{"type": "step", "x": step_x, "height": height}]))
+    s = plant._params["sensors"]
+    out = plant.outputs()
+    beams = [("range_1", 0, s["range_1_mount_x"], s["range_1_angle_deg"]),
+             ("range_2", 0, s["range_2_mount_x"], s["range_2_angle_deg"]),
+             ("range_3", 2, s["range_3_mount_x"], s["range_3_angle_deg"])]
+    hits_wall = 0
+    for name, module, mount, angle in beams:
+        origin, direction = _beam_origin_and_angle(plant, module, mount, angle)
+        dx, dz = math.cos(direction), math.sin(direction)
+        to_floor = -origin[1] / dz
+        to_wall = (step_x - origin[0]) / dx
+        if to_wall > 0 and origin[1] + to_wall * dz <= height and to_wall < to_floor:
+            expected, hits_wall = to_wall, hits_wall + 1
+        else:
+            expected = to_floor
+        assert out[name] == pytest.approx(expected, abs=1e-3), name
+    plant.close()
+    assert hits_wall == 1  # rangefinder 1 (30 deg) sees the wall, 2 and 3 the floor
+
+
+def test_nothing_in_range_reads_range_max():
+    plant = Plant(scenario(obstacles=[{"type": "descent", "x": 1.6, "depth": 5.0}]))
+    assert plant.outputs()["range_1"] == plant._params["sensors"]["range_max"]
+    plant.close()
+
+
+@pytest.mark.parametrize("command, signal, limit_key, sign", [
+    (FORCE_EXT_FRONT, "ext_front", "extension_max", 1.0),
+    (FORCE_EXT_FRONT, "ext_front", None, -1.0),
+    (FORCE_EXT_REAR, "ext_rear", "extension_max", 1.0),
+    (FORCE_EXT_REAR, "ext_rear", None, -1.0),
+])
+def test_extension_stops_hold_when_commanded_beyond_them(flat, command, signal, limit_key, sign):
+    v = flat._params["vehicle"]
+    stop = v[limit_key] if limit_key else 0.0
+    flat.set_inputs({command: sign * 1e6})  # saturates at extension_force_max
+    out = run(flat, 1.0)
+    penetration = v["extension_force_max"] / v["stop_stiffness_linear"]
+    assert out[signal] == pytest.approx(stop + sign * penetration, abs=2e-4)
+    assert abs(out[signal + "_rate"]) < 1e-3
+
+
+def test_bend_stop_holds_when_commanded_beyond_it(flat):
+    v = flat._params["vehicle"]
+    torque = 300.0  # lifts the front module against its stop, held there
+    flat.set_inputs({TORQUE_BEND: torque})
+    out = run(flat, 2.0)
+    penetration = torque / v["stop_stiffness_angular"]
+    assert out["bend_angle"] == pytest.approx(math.radians(v["bend_max_deg"]) + penetration, abs=5e-4)
+    assert abs(out["bend_rate"]) < 1e-2
+    # the front module stands up: its inclinometer sees it (the middle one as well pitched)
+    assert out["incl_front_pitch"] - out["pitch"] == pytest.approx(out["bend_angle"], abs=1e-6)
+
+
+def _scripted_step_climb(step_size):
+    """Open loop: the rear wheels push the front wheels up the edge of a 0.1 m step."""
+    plant = Plant(scenario(friction=0.7, obstacles=[{"type": "step", "x": 1.55, "height": 0.1}],
+                           solver={"step_size": step_size}))
+    rear = dict.fromkeys(WHEEL_TORQUES[4:], 25.0)
+    trace = []
+    for i in range(90):
+        plant.set_inputs(rear if i < 70 else dict.fromkeys(WHEEL_TORQUES, 0.0))
+        plant.advance(DT)
+        front_axle = plant.geometry()["wheel_centres"][0]
+        trace.append([*front_axle, plant.outputs()["incl_front_pitch"]])
+    plant.close()
+    return np.array(trace)  # front axle x, z and the front module's pitch
+
+
+def test_chosen_step_agrees_with_a_ten_times_finer_step_on_a_step_climb():
+    chosen = Plant(scenario())._params["solver"]["step_size"]
+    coarse = _scripted_step_climb(chosen)
+    fine = _scripted_step_climb(chosen / 10)
+    assert coarse[-1, 0] > 1.7 and coarse[-1, 1] > 0.29  # the front wheels are up on the step
+    # Tolerance: 5 mm in position and 0.01 rad in pitch over the whole run: small against the
+    # 0.1 m obstacle and the controller's thresholds (r/4 = 50 mm), and about what an open-loop
+    # climb amplifies from round-off-level differences at the edge impact.
+    assert np.max(np.abs(coarse[:, :2] - fine[:, :2])) < 0.005
+    assert np.max(np.abs(coarse[:, 2] - fine[:, 2])) < 0.01
+
+
+def test_impossible_step_settings_raise_a_clear_error():
+    plant = Plant(scenario(solver={"step_size": 0.004}))
+    with pytest.raises(ConfigError, match="step_size"):
+        plant.advance(DT)  # 0.01 is not a whole number of 0.004 s steps
+    with pytest.raises(ConfigError, match="step_size"):
+        plant.advance(0.002)  # shorter than one integrator step
+    plant.close()
