@@ -225,9 +225,10 @@ class Controller:
 
     def counterweight(self, t: float, sensors: Mapping[str, float]) -> tuple[Task, bool]:
         """The rear module extends fully first: it is the counterweight of every maneuver
-        (feasibility study). The wheels hold; formula (3) rolls the rear ones back with it."""
+        (feasibility study). The wheels hold; formula (3) rolls the rear ones back with it; the
+        front module is held level."""
         self.odometry = "middle"
-        task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED}, bend=0.0,
+        task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED}, bend=-sensors["incl_rear_pitch"],
                     bend_rate=self.s.speeds["lift_rate"], ext_rear=self.v.extension_max)
         return task, self.extension_settled("rear", self.v.extension_max, t, sensors)
 
@@ -259,26 +260,31 @@ class Controller:
             elif e.x >= wall + c["top_margin"] and "goal" not in m:
                 m["height"] = max(m["height"], e.H)
                 lift = min(1.0, (m["height"] + c["lift_clearance"]) / self.front_length(sensors))
-                m["goal"] = min(math.asin(lift), c["lift_max"])
+                m["goal"] = math.asin(lift)   # the front module's pitch, in the world's vertical
         if m["height"] > th["stop_height"] or sensors["incl_rear_pitch"] > c["tip_pitch"]:
             self.enter(EMERGENCY_STOP, t)    # too high to climb, or the vehicle starts tipping back
             return self.emergency_halt(t, sensors)
         self.odometry = "middle"
-        goal = m.get("goal", c["lift_max"])
-        task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=goal, bend_rate=self.s.speeds["lift_rate"],
+        bend = min(self.lift_bend(sensors, m["goal"]), c["lift_max"]) if "goal" in m else c["lift_max"]
+        task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=bend, bend_rate=self.s.speeds["lift_rate"],
                     ext_rear=self.v.extension_max)
-        if "goal" not in m and sensors["bend_angle"] >= c["lift_max"] - self.s.tolerances["angle"]:
+        if sensors["bend_angle"] >= c["lift_max"] - self.s.tolerances["angle"] and "goal" not in m:
             self.enter(EMERGENCY_STOP, t)    # raised as far as allowed and the top is still not seen
             return self.emergency_halt(t, sensors)
-        if "goal" in m and sensors["bend_angle"] >= goal - self.s.tolerances["angle"]:
-            self.obstacle.update(height=m["height"], lift=goal)
+        if "goal" in m and sensors["bend_angle"] >= bend - self.s.tolerances["angle"]:
+            self.obstacle.update(height=m["height"], lift=m["goal"])
             return task, True
         return task, False
+
+    def lift_bend(self, sensors, front_pitch: float) -> float:
+        """The bend angle that gives the front module `front_pitch` in the world (the middle
+        module need not be level: a climb can start at the bottom of a descent)."""
+        return front_pitch - sensors["incl_rear_pitch"]
 
     def climb_extend_front(self, t, sensors):
         """Pos 2, continued: the raised front module extends (the front wheels reach further)."""
         self.odometry = "middle"
-        task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=self.obstacle["lift"],
+        task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=self.lift_bend(sensors, self.obstacle["lift"]),
                     bend_rate=self.s.speeds["lift_rate"], ext_front=self.v.extension_max,
                     ext_rear=self.v.extension_max, front_anchor=False)
         return task, self.extension_settled("front", self.v.extension_max, t, sensors)
@@ -290,8 +296,9 @@ class Controller:
         self.odometry = "middle"
         reach = self.front_length(sensors)
         landing = reach * math.cos(math.asin(min(1.0, o["height"] / reach)))
-        task = Task(wheels={"rear": self.s.speeds["creep"]}, bend=o["lift"], bend_rate=self.s.speeds["lift_rate"],
-                    ext_front=self.v.extension_max, ext_rear=self.v.extension_max)
+        task = Task(wheels={"rear": self.s.speeds["creep"]}, bend=self.lift_bend(sensors, o["lift"]),
+                    bend_rate=self.s.speeds["lift_rate"], ext_front=self.v.extension_max,
+                    ext_rear=self.v.extension_max)
         return task, self.middle_x + landing - o["wall_x"] >= c["landing_margin"]
 
     def climb_land_front(self, t, sensors):
@@ -409,7 +416,23 @@ class Controller:
                     front_anchor=False)
         ground = abs(self.rear_estimate(sensors).H) <= th["ground"]
         level = abs(sensors["incl_rear_pitch"]) <= tol["level"]
+        if self.rise_ahead(sensors):
+            # A trench shorter than the vehicle: the front meets the far wall before the rear is
+            # down. The paper's Fig. 3 would pass through nominal, but nominal's estimates assume a
+            # level vehicle: the climb takes over here, the rear still up on the near side.
+            self.enter(STEP_CLIMB, t)
+            self.obstacle = {"wall_x": self.middle_x + self.world_estimate(sensors, 2).x}
+            return self.climb_counterweight(t, sensors)
         return task, ground and level and sensors["ext_rear"] <= tol["extension"]
+
+    def rise_ahead(self, sensors) -> bool:
+        """Rangefinder 2, in the world's vertical, has seen a rise ahead of the front wheels for
+        confirm_samples samples (the step threshold above the middle wheels' contact)."""
+        e2 = self.world_estimate(sensors, 2)
+        seen = e2.hit and e2.H > self.s.thresholds["step"]
+        count = self.stage_memory.get("rise_count", 0.0) + 1.0 if seen else 0.0
+        self.stage_memory["rise_count"] = count
+        return count >= self.s.confirm_samples
 
     # -- ditch crossing (Fig. 5 pos 9-11) --------------------------------------------------------
     def ditch_counterweight(self, t, sensors):

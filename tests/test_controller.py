@@ -284,6 +284,19 @@ def test_descent_ends_in_nominal_when_rangefinder_3_sees_ground_under_the_level_
     assert ctrl.step(0.02, sensors)["mode"] == NOMINAL
 
 
+def test_descent_hands_over_to_the_climb_when_the_front_meets_a_wall_before_the_rear_is_down():
+    ctrl = in_last_stage(STEP_DESCENT, {"edge_x": 0.0, "depth": 0.3})
+    floor = LevelVehicle(FLAT).sensors()
+    floor.update(incl_rear_pitch=math.radians(-22), bend_angle=math.radians(22))  # rear still up on the near side
+    for k in range(5):
+        assert ctrl.step(k * 0.01, floor)["mode"] == STEP_DESCENT
+    wall = LevelVehicle(step_profile(1.55, 0.3)).sensors()  # far wall 0.15 m ahead of the front wheels
+    wall.update(incl_rear_pitch=math.radians(-22), bend_angle=math.radians(22))
+    modes = [ctrl.step(0.1 + k * 0.01, wall)["mode"] for k in range(5)]
+    assert modes[0] == STEP_DESCENT and modes[-1] == STEP_CLIMB
+    assert ctrl.obstacle["wall_x"] - ctrl.middle_x == pytest.approx(0.95, abs=0.01)
+
+
 def test_ditch_ends_in_nominal_after_rangefinder_3_saw_the_gap_and_then_ground():
     ctrl = in_last_stage(DITCH_CROSSING, {"edge_x": 1.0, "far_x": 1.5, "front_extension": 0.2})
     level = LevelVehicle(FLAT).sensors()
