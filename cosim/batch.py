@@ -619,6 +619,8 @@ def batch_command(args: argparse.Namespace) -> int:
             print(f"{run.index:4d} {run.run_id}  {_describe(run.values)}")
         print(f"{len(runs)} runs, all valid")
         return 0
+    # A batch stopped with SIGTERM (as by a job system) closes its cluster on the way out.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
     records = run_batch(sweep, out_dir=args.out, workers=args.workers, scheduler=args.scheduler)
     faults = [r for r in records if r["outcome"] == FAULT]
     counts = {o: sum(r["outcome"] == o for r in records) for o in dict.fromkeys(r["outcome"] for r in records)}
