@@ -2,7 +2,18 @@
 of each mode (Fig. 5, pos 1-11), the speed correction (3) and the PID regulators, at 100 Hz.
 
 Every stage ends from sensor signals only: rangefinders, inclinometers, joint sensors and the
-wheel odometry (the middle axle's travel integrated from a wheel pair's speed)."""
+wheel odometry (the middle axle's travel integrated from a wheel pair's speed). A stage that has
+not ended after stage_timeout seconds ends in the emergency stop.
+
+The `stage` diagnostic counts from 0 within each mode:
+  step climb    0 rear extended (counterweight), 1 front raised until the top is seen (pos 2),
+                2 front extended, 3 approach, 4 front set down, middle lifted (pos 3),
+                5 middle over the edge (pos 4), 6 rear pulled up (pos 5)
+  step descent  0 counterweight, 1 to the edge (pos 6), 2 front lowered, 3 over the edge (pos 7),
+                4 middle lowered on the soft bend (pos 8), 5 rear down
+  ditch         0 counterweight, 1 to the edge, 2 front extended across (pos 9),
+                3 middle across (pos 10), 4 rear retracted, 5 rear across (pos 11)
+  emergency     0 halt, 1 bend straightened, 2 modules retracted (final)"""
 from __future__ import annotations
 
 import math
@@ -14,7 +25,8 @@ from .drives import Drives, Task, wheel_group_speed
 from .estimates import Estimate, estimate
 from .settings import Settings
 
-NOMINAL, STEP_CLIMB, STEP_DESCENT, DITCH_CROSSING, EMERGENCY_STOP = range(len(MODES))
+NOMINAL, STEP_CLIMB, STEP_DESCENT, DITCH_CROSSING, EMERGENCY_STOP = (
+    MODES.index(name) for name in ("nominal", "step_climb", "step_descent", "ditch_crossing", "emergency_stop"))
 BRAKED = 0.0  # a wheel speed task of zero: the wheel regulator holds the wheel
 
 
@@ -142,7 +154,7 @@ class Controller:
         """Fig. 3 from nominal. A depression between -r and -r/2 (the paper leaves it open) is
         driven as a descent: a controlled descent is safe at any depth. The +-0.56 m limit bounds
         steps and descents; a ditch is bridged whatever its depth."""
-        th, r = self.s.thresholds, self.v.wheel_radius
+        th = self.s.thresholds
         H2 = e2.H
         if H2 > th["step"]:
             return EMERGENCY_STOP if H2 > th["stop_height"] else STEP_CLIMB
@@ -156,8 +168,9 @@ class Controller:
     def ditch_width(self, e1: Estimate) -> float:
         """The far wall's distance (rangefinder 1) from the near edge (where rangefinder 2 last
         saw level ground): the paper's L1 test, taken from the edge rather than the sensor."""
-        edge = self.last_ground_x2 if self.last_ground_x2 is not None else self.middle_x + e1.x
-        return self.middle_x + e1.x - edge
+        if self.last_ground_x2 is None:   # no level ground seen yet: the width is unknown
+            return math.inf
+        return self.middle_x + e1.x - self.last_ground_x2
 
     def record_obstacle(self, mode: int, e1: Estimate, e2: Estimate) -> None:
         edge = self.last_ground_x2 if self.last_ground_x2 is not None else self.middle_x + e2.x
