@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import os
 import sys
 import tempfile
 import time
@@ -34,10 +35,14 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     sweep = Path(args.sweep)
+    # Other work on the machine takes cores from the batch: the load before each phase says how much.
+    load_before = {}
     with tempfile.TemporaryDirectory(prefix="bench-batch-") as tmp:
+        load_before["serial"] = os.getloadavg()[0]
         serial_time, serial = timed_batch(sweep, Path(tmp) / "serial", serial=True)
         # The cluster is started here, inside the timing, and reached by its address: the
         # same path as `--scheduler`, and its workers' memory can be read.
+        load_before["parallel"] = os.getloadavg()[0]
         start = time.perf_counter()
         with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None,
                           silence_logs=40) as cluster, Client(cluster) as client:
@@ -58,6 +63,7 @@ def main() -> int:
         "run_process_peak_rss_mb_max": max((r["peak_rss_mb"] or 0) for r in parallel),
         "worker_rss_mb_idle": sorted(round(v / 2**20, 1) for v in idle.values()),
         "worker_rss_mb_after": sorted(round(v / 2**20, 1) for v in busy.values()),
+        "load_average_1min_before": load_before,
         "faults": len(faults),
         "first_fault": faults[0]["error"] if faults else None,
     }
