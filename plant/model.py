@@ -29,8 +29,10 @@ N_LINKS = 15
 # bend; the sign turns the signal convention into the joint coordinate's.
 DRIVE_LINKS = WHEELS + (FRONT, REAR, BEND)
 DRIVE_SIGNS = np.array([1.0] * 6 + [1.0, -1.0, -1.0])
-# Body contact spheres per module, on its axis, from end to end (spacing about h/2).
-BODY_SPHERES = 9
+# Body contact spheres per module, on its axis, from end to end: 5 leave dips of 23 mm between
+# them under the body (a corner can poke that far in); each sphere costs a tree-marker update
+# per right-hand side evaluation, the largest single cost of the model.
+BODY_SPHERES = 5
 
 
 @dataclass

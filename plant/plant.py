@@ -86,6 +86,8 @@ class Plant:
         self._mbs.Assemble()
         self._settings = self._simulation_settings()
         self._solver = None
+        self._implicit = solver["integrator"] == "GeneralizedAlpha"
+        self.rescued_steps = 0  # exchange steps the explicit rescue integrated
         self._commands = np.zeros(len(COMMAND_NAMES))
         self._steps_done = 0
         self._closed = False
@@ -111,21 +113,45 @@ class Plant:
                               f"the exchange step {dt!r} s must be a whole multiple of the integrator step "
                               f"{self._step!r} s")
         self._apply_commands()
-        end_time = (self._steps_done + steps) * self._step
+        start_time, end_time = self.time, (self._steps_done + steps) * self._step
         if self._solver is None:
-            self._start_solver(end_time)
-        # SolveSteps runs (it.endTime - it.startTime) / step_size steps from the current state
-        self._solver.it.startTime = self.time
-        self._solver.it.endTime = end_time
-        try:
-            success = self._solver.SolveSteps(self._mbs, self._settings)
-        except Exception as error:  # Exudyn raises plain RuntimeError/SystemError on failure
-            raise PlantError(f"solver failed at t = {self.time:.4f} s: {error}") from error
-        q = self._coordinates()
-        if not success or not np.all(np.isfinite(q)) or np.max(np.abs(q[:3])) > DIVERGED:
-            raise PlantError(f"solver diverged between t = {self.time:.4f} s and {end_time:.4f} s")
+            self._start_solver(start_time, end_time)
+        start_state = self._mbs.systemData.GetSystemState()
+        if not self._solve(self._solver, self._settings, start_time, end_time):
+            if not self._implicit:
+                raise PlantError(f"solver diverged between t = {start_time:.4f} s and {end_time:.4f} s")
+            self._rescue(start_state, start_time, end_time)
         self._steps_done += steps
         self._outputs = self._measure()
+
+    def _solve(self, solver, settings: exu.SimulationSettings, start_time: float, end_time: float) -> bool:
+        # SolveSteps runs (it.endTime - it.startTime) / step size steps from the current state
+        solver.it.startTime, solver.it.endTime = start_time, end_time
+        try:
+            success = solver.SolveSteps(self._mbs, settings)
+        except Exception:  # Exudyn raises RuntimeError or SystemError when a step fails
+            return False
+        q = self._coordinates()
+        return bool(success) and bool(np.all(np.isfinite(q))) and float(np.max(np.abs(q[:3]))) < DIVERGED
+
+    def _rescue(self, start_state: list, start_time: float, end_time: float) -> None:
+        """Repeat an exchange step whose implicit Newton iteration failed even at the smallest
+        step (it happens where a driven wheel is pushed into a step corner) with the explicit
+        midpoint rule at [solver].rescue_step_size; the implicit solver restarts after it."""
+        self._solver.FinalizeSolver(self._mbs, self._settings)
+        self._solver = None
+        self._mbs.systemData.SetSystemState(start_state, exu.ConfigurationType.Initial)
+        settings = exu.SimulationSettings()
+        settings.SetDictionary(self._settings.GetDictionary())
+        ti = settings.timeIntegration
+        ti.explicitIntegration.dynamicSolverType = exu.DynamicSolverType.ExplicitMidpoint
+        ti.startTime, ti.endTime = start_time, end_time
+        ti.numberOfSteps = max(1, round((end_time - start_time) / self._solver_params["rescue_step_size"]))
+        rescue = exu.MainSolverExplicit()
+        if not (rescue.InitializeSolver(self._mbs, settings) and self._solve(rescue, settings, start_time, end_time)):
+            raise PlantError(f"solver diverged between t = {start_time:.4f} s and {end_time:.4f} s")
+        rescue.FinalizeSolver(self._mbs, settings)
+        self.rescued_steps += 1
 
     def outputs(self) -> dict[str, float]:
         return dict(self._outputs)
@@ -170,22 +196,20 @@ class Plant:
             ti.explicitIntegration.dynamicSolverType = getattr(exu.DynamicSolverType, p["integrator"])
         return settings
 
-    def _start_solver(self, first_end: float) -> None:
-        """The solver object is set up once; the first inputs are already in place, so the
-        initial accelerations see them."""
+    def _start_solver(self, start_time: float, first_end: float) -> None:
+        """The solver object is set up once (again after a rescue); the first inputs are
+        already in place, so the initial accelerations see them."""
         ti = self._settings.timeIntegration
-        ti.endTime = first_end
-        ti.numberOfSteps = round(first_end / self._step)
-        ti.startTime = 0.0
-        if self._solver_params["integrator"] == "GeneralizedAlpha":
-            self._solver = exu.MainSolverImplicitSecondOrder()
-        else:
-            self._solver = exu.MainSolverExplicit()
-        # the contact Jacobian covers only the active contacts: find them before the first one
+        ti.startTime, ti.endTime = start_time, first_end
+        ti.numberOfSteps = round((first_end - start_time) / self._step)
+        if start_time > 0:
+            self._mbs.systemData.SetSystemState(self._mbs.systemData.GetSystemState(), exu.ConfigurationType.Initial)
+        self._solver = exu.MainSolverImplicitSecondOrder() if self._implicit else exu.MainSolverExplicit()
+        # the contact Jacobian covers only the active contacts: find them before the first step
         for contact in self._model.contacts:
             contact.UpdateContacts(self._mbs)
         if not self._solver.InitializeSolver(self._mbs, self._settings):
-            raise PlantError("the solver could not be initialised at t = 0")
+            raise PlantError(f"the solver could not be initialised at t = {start_time:.4f} s")
 
     def _apply_commands(self) -> None:
         forces = np.zeros(m.N_LINKS)
@@ -237,14 +261,8 @@ class Plant:
     def _normal_forces(self, q: np.ndarray, q_t: np.ndarray, wheels: np.ndarray) -> np.ndarray:
         """Each wheel's normal contact force, from its penetration and penetration rate with
         the contact law GeneralContact applies (stiffness in series, damping in parallel)."""
-        eps = 1e-6
+        eps = 1e-6  # wheel centre velocities as a directional derivative of the kinematics
         _, _, ahead = self._kinematics.poses(q + eps * q_t)
         velocities = (ahead - wheels) / eps
-        r = self._vehicle["wheel_radius"]
-        k, d = self._model.contact_stiffness, self._model.contact_damping
-        forces = np.zeros(len(wheels))
-        for i, (centre, velocity) in enumerate(zip(wheels[:, [0, 2]], velocities[:, [0, 2]])):
-            depth, normal = self._profile.contacts(centre, r)
-            rate = -normal @ velocity
-            forces[i] = np.sum(np.maximum(k * depth + d * rate, 0.0))
-        return forces
+        return self._profile.normal_forces(wheels[:, [0, 2]], velocities[:, [0, 2]], self._vehicle["wheel_radius"],
+                                           self._model.contact_stiffness, self._model.contact_damping)

@@ -50,19 +50,19 @@ class Profile:
             return max_range
         return float(min(t[hit].min(), max_range))
 
-    def contacts(self, centre: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-        """Penetration depths and outward unit normals of a circle against every segment it
-        overlaps; a vertex shared by two overlapped segments counts once."""
-        rel = centre - self.start
-        s = np.clip(np.einsum("ij,ij->i", self.delta, rel) / self.length_sq, 0.0, 1.0)
-        closest = self.start + s[:, None] * self.delta
-        offset = centre - closest
-        distance = np.hypot(offset[:, 0], offset[:, 1])
+    def normal_forces(self, centres: np.ndarray, velocities: np.ndarray, radius: float,
+                      stiffness: float, damping: float) -> np.ndarray:
+        """Normal force on each circle (centres and velocities (n, 2)) from a penalty
+        contact with every segment it overlaps, stiffness * depth + damping * depth rate, never
+        pulling; a vertex shared by two overlapped segments counts once."""
+        rel = centres[:, None, :] - self.start[None, :, :]
+        s = np.clip(np.einsum("sj,nsj->ns", self.delta, rel) / self.length_sq, 0.0, 1.0)
+        offset = rel - s[:, :, None] * self.delta[None, :, :]
+        distance = np.sqrt(np.einsum("nsj,nsj->ns", offset, offset))
         touching = distance < radius
         # the end of segment i is the start of segment i+1: keep the vertex once
-        duplicate = np.zeros_like(touching)
-        duplicate[1:] = touching[1:] & touching[:-1] & (s[1:] == 0.0) & (s[:-1] == 1.0)
-        keep = touching & ~duplicate
-        depth = radius - distance[keep]
-        normal = offset[keep] / np.maximum(distance[keep], 1e-12)[:, None]
-        return depth, normal
+        touching[:, 1:] &= ~(touching[:, :-1] & (s[:, 1:] == 0.0) & (s[:, :-1] == 1.0))
+        normal = offset / np.maximum(distance, 1e-12)[:, :, None]
+        rate = -np.einsum("nsj,nj->ns", normal, velocities)
+        force = np.maximum(stiffness * (radius - distance) + damping * rate, 0.0)
+        return np.where(touching, force, 0.0).sum(axis=1)

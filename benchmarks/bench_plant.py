@@ -1,0 +1,96 @@
+"""Plant speed: 20 s over a 0.1 m step, stepped at 10 ms as a co-simulation does, side by side
+with Exudyn's own uninterrupted solve of the same model and inputs.
+
+The wheels are driven by the kinematic tree's built-in velocity law (D gain towards a target
+wheel speed), so the inputs stay constant and no Python runs inside the solver in either case.
+
+    .venv/bin/python benchmarks/bench_plant.py [--repeats 3] [--step-sizes 0.0025,0.01]
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from interface.scenario import scenario_from_dict
+from plant import Plant
+from plant import model as plant_model
+
+SIM_TIME = 20.0
+EXCHANGE_STEP = 0.01
+WHEEL_SPEED = 1.5       # rad/s target, 0.3 m/s
+WHEEL_GAIN = 20.0       # N m s/rad: up to 30 N m per wheel when stalled at the step
+
+
+def make_plant(step_size: float) -> Plant:
+    scenario = scenario_from_dict({
+        "name": "bench: step 0.1 m", "end_time": SIM_TIME, "goal_x": 8.0,
+        "terrain": {"friction": 0.7, "obstacles": [{"type": "step", "x": 2.5, "height": 0.1}]},
+        "solver": {"step_size": step_size}}, source="bench_plant")
+    plant = Plant(scenario)
+    links = list(plant_model.WHEELS)
+    gains = np.asarray(plant._mbs.GetObjectParameter(plant._model.tree, "jointDControlVector"), dtype=float)
+    targets = np.zeros_like(gains)
+    gains[links], targets[links] = WHEEL_GAIN, WHEEL_SPEED
+    plant._mbs.SetObjectParameter(plant._model.tree, "jointDControlVector", gains)
+    plant._mbs.SetObjectParameter(plant._model.tree, "jointVelocityOffsetVector", targets)
+    return plant
+
+
+def stepped(step_size: float) -> tuple[float, float, float, int]:
+    """Wall time, simulated time, final x and the number of explicitly rescued steps."""
+    plant = make_plant(step_size)
+    start = time.perf_counter()
+    for _ in range(round(SIM_TIME / EXCHANGE_STEP)):
+        plant.set_inputs({})
+        plant.advance(EXCHANGE_STEP)
+        plant.outputs()
+    wall = time.perf_counter() - start
+    result = (wall, plant.time, plant.outputs()["x"], plant.rescued_steps)
+    plant.close()
+    return result
+
+
+def uninterrupted(step_size: float) -> tuple[float, float, float, int]:
+    """The same for one SolveSystem call; it stops where a Newton iteration fails for good
+    (the stepped plant rescues those steps), so it reports how far it got."""
+    plant = make_plant(step_size)
+    settings = plant._settings
+    settings.timeIntegration.endTime = SIM_TIME
+    settings.timeIntegration.numberOfSteps = round(SIM_TIME / step_size)
+    for contact in plant._model.contacts:
+        contact.UpdateContacts(plant._mbs)
+    start = time.perf_counter()
+    solver = plant_model.exu.MainSolverImplicitSecondOrder()
+    solver.SolveSystem(plant._mbs, settings)
+    wall = time.perf_counter() - start
+    x = float(plant._mbs.systemData.GetODE2Coordinates()[0])
+    reached = solver.it.currentTime
+    plant.close()
+    return wall, reached, x, 0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--step-sizes", default="0.0025,0.01")
+    args = parser.parse_args()
+    print(f"plant benchmark: {SIM_TIME:.0f} s over a 0.1 m step, GeneralizedAlpha, medians of {args.repeats}")
+    print("RTF = simulated s per wall s; 'reached' = simulated time at the end; cost per simulated s "
+          "compares the two where the solve stopped early")
+    print(f"{'step [s]':>9} {'RTF 10 ms':>10} {'RTF solve':>10} {'overhead':>9} "
+          f"{'reached':>8} {'reached':>8} {'x 10 ms':>8} {'x solve':>8} {'rescued':>8}")
+    for step_size in (float(s) for s in args.step_sizes.split(",")):
+        chunked = [stepped(step_size) for _ in range(args.repeats)]
+        whole = [uninterrupted(step_size) for _ in range(args.repeats)]
+        rtf_chunked = statistics.median(r[1] / r[0] for r in chunked)
+        rtf_whole = statistics.median(r[1] / r[0] for r in whole)
+        print(f"{step_size:>9.4f} {rtf_chunked:>10.2f} {rtf_whole:>10.2f} {rtf_whole / rtf_chunked - 1:>+9.0%} "
+              f"{chunked[0][1]:>8.2f} {whole[0][1]:>8.2f} {chunked[0][2]:>8.3f} {whole[0][2]:>8.3f} "
+              f"{chunked[0][3]:>8d}")
+
+
+if __name__ == "__main__":
+    main()
