@@ -329,14 +329,18 @@ class _Slave:
         raise FmuFault(self.name, None, sim_time, problem + self.log.last(self.name))
 
     def close(self) -> None:
-        if self.instantiated:
-            if not self.failed:
-                try:
-                    self.fmu.terminate()
-                except Exception:  # an FMU in error state may refuse; it is freed all the same
-                    pass
-            self.fmu.freeInstance()
-            self.instantiated = False
+        """Terminate and free the instance; one that reported fmi2Fatal is left alone: FMI 2.0 calls
+        its state irreparable, and pythonfmu 0.7.0 instances, having released their Python objects
+        when reporting the error, would release them again when freed and crash the process."""
+        if self.instantiated and not self.failed:
+            try:
+                self.fmu.terminate()
+            except Exception:  # an FMU in error state may refuse; it is freed all the same
+                pass
+            # Only the instance is freed, not the library: unloading a pythonfmu library leaves the
+            # interpreter holding objects made through it.
+            self.fmu.fmi2FreeInstance(self.fmu.component)
+        self.instantiated = False
 
 
 def check_interfaces(system: SystemStructure, slaves: Mapping[str, _Slave]) -> None:

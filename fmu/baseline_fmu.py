@@ -1,7 +1,10 @@
 """The baseline controller (controller.baseline.BaselineController) behind the same FMU interface
 as the situational one: a drop-in replacement for the controller component."""
 from controller.baseline import BaselineController as BaselineLogic
+from fmu_ports import hold_namespace
 from controller_fmu import Controller
+
+hold_namespace(globals())  # see fmu_ports
 
 
 class BaselineController(Controller):

@@ -11,12 +11,14 @@ from pathlib import Path
 from pythonfmu import Fmi2Causality, Fmi2Slave
 
 from controller import Controller as SituationalController, load_settings
-from fmu_ports import bundled_or_given, register_parameter, register_signals, store
+from fmu_ports import bundled_or_given, hold_namespace, register_parameter, register_signals, store
 from interface.scenario import load_scenario
 from interface.signals import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
 
 BUNDLED_VEHICLE = "vehicles/reference.toml"
 BUNDLED_SETTINGS = "controllers/situational.toml"
+
+hold_namespace(globals())  # see fmu_ports
 
 
 class Controller(Fmi2Slave):

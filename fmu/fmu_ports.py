@@ -3,6 +3,7 @@ values held in dicts that the wrapped plant or controller reads and fills.
 
 Bundled at the top of every project FMU's resources (hence the distinct module name).
 """
+import sys
 from pathlib import Path
 
 from pythonfmu import Fmi2Causality, Fmi2Variability, Integer, Real, String
@@ -40,3 +41,15 @@ def store(values: dict, new: dict, signals) -> None:
     for signal in signals:
         value = new[signal.name]
         values[signal.name] = int(value) if signal.type == "Integer" else float(value)
+
+
+# pythonfmu 0.7.0's FMU library, on every fmi2Instantiate, runs the slave module's code again in
+# the module's namespace and then releases one reference to that namespace that it never owned;
+# after a few instances in one process the namespace is freed under the interpreter and the process
+# crashes. Each FMU script calls hold_namespace(globals()) at module level: that line runs on import
+# and again in each such re-run, before the release, so the count stays balanced.
+_HELD_NAMESPACES = []
+
+
+def hold_namespace(namespace: dict) -> None:
+    _HELD_NAMESPACES.append(namespace)

@@ -1,9 +1,13 @@
-"""The same plant at another fidelity: explicit midpoint integration at a 1 ms step, ten times
-finer than the reference GeneralizedAlpha 10 ms. Only the defaults of the solver parameters differ."""
+"""The same plant at another fidelity: explicit midpoint integration at a 0.5 ms step,
+twenty times finer than the reference GeneralizedAlpha 10 ms (at 1 ms it diverged
+after 0.07 s on flat ground). Only the defaults of the solver parameters differ."""
+from fmu_ports import hold_namespace
 from plant_fmu import Plant
+
+hold_namespace(globals())  # see fmu_ports
 
 
 class PlantFine(Plant):
-    description = "The vehicle plant integrated by ExplicitMidpoint at 1 ms (a finer-step reference)"
+    description = "The vehicle plant integrated by ExplicitMidpoint at 0.5 ms (a finer-step reference)"
     default_integrator = "ExplicitMidpoint"
-    default_solver_step_size = 1e-3
+    default_solver_step_size = 5e-4

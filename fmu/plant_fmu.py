@@ -8,13 +8,15 @@ from pathlib import Path
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Real
 
-from fmu_ports import bundled_or_given, register_parameter, register_signals, store
+from fmu_ports import bundled_or_given, hold_namespace, register_parameter, register_signals, store
 from interface.config import load_toml
 from interface.scenario import scenario_from_dict
 from interface.signals import PLANT_INPUTS, PLANT_OUTPUTS
 from plant import Plant as VehiclePlant
 
 BUNDLED_VEHICLE = "vehicles/reference.toml"
+
+hold_namespace(globals())  # see fmu_ports
 
 
 class Plant(Fmi2Slave):

@@ -15,7 +15,7 @@ from cosim.master import simulate_ssp
 from cosim.ssp import ComponentSpec, write_ssp
 from cosim.trajectory import read_trajectory
 from fmu.build import PROJECT_FMUS, build_fmu, build_fmus
-from fmus.catalog import SOURCES
+from fmus.catalog import PORTS, SOURCES, build_test_fmus
 from interface.config import REPO_ROOT
 from interface.signals import (COMMANDS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS,
                                SENSORS)
@@ -48,20 +48,21 @@ def project_fmus(request):
 
 
 def test_raw_pythonfmu_output_fails_validation_and_ours_passes(tmp_path):
-    raw = FmuBuilder.build_FMU(SOURCES / "integrator.py", dest=tmp_path / "raw.fmu")
+    build_test_fmus(tmp_path)  # puts fmu_ports where the builder can import it
+    raw = FmuBuilder.build_FMU(SOURCES / "integrator.py", dest=tmp_path / "raw.fmu", project_files=[PORTS])
     assert any("InitialUnknowns" in problem for problem in validate_fmu(str(raw)))
-    ours = build_fmu(SOURCES / "integrator.py", tmp_path / "ours.fmu")
+    ours = build_fmu(SOURCES / "integrator.py", tmp_path / "ours.fmu", [PORTS])
     assert validate_fmu(str(ours)) == []
 
 
 def test_a_build_is_reused_until_a_source_changes(tmp_path):
     script = tmp_path / "integrator.py"
     shutil.copy(SOURCES / "integrator.py", script)
-    fmu_path = build_fmu(script, tmp_path / "out" / "Integrator.fmu")
+    fmu_path = build_fmu(script, tmp_path / "out" / "Integrator.fmu", [PORTS])
     built = fmu_path.stat().st_mtime_ns
-    assert build_fmu(script, fmu_path).stat().st_mtime_ns == built
+    assert build_fmu(script, fmu_path, [PORTS]).stat().st_mtime_ns == built
     script.write_text(script.read_text().replace('description = "', 'description = "changed: '))
-    assert build_fmu(script, fmu_path).stat().st_mtime_ns != built
+    assert build_fmu(script, fmu_path, [PORTS]).stat().st_mtime_ns != built
     assert "changed: " in zipfile.ZipFile(fmu_path).read("modelDescription.xml").decode()
 
 

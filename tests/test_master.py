@@ -287,19 +287,26 @@ def test_cli_runs_and_exits_zero(oscillator_ssp, tmp_path, capsys):
     assert json.loads((tmp_path / "summary.json").read_text())["algorithm"] == "gauss-seidel"
 
 
-def test_cli_fault_exits_nonzero_with_the_reason(fmus, tmp_path, capsys):
-    ssp = follower(fmus, tmp_path / "ssp", "nan")
-    assert run_cli(["simulate", str(ssp), "--out", str(tmp_path / "run")]) == 2
-    assert "signal 'y', at t = 0.6 s: output is nan" in capsys.readouterr().err
-
-
-def test_cli_user_mistake_prints_one_line_without_traceback(oscillator_ssp, fmus, tmp_path):
-    """In a fresh process, as a user runs it: a message on stderr, exit code 2, no traceback."""
+def run_cli_process(*argv):
+    """The simulate command in a fresh process, as a user runs it."""
     code = ("import argparse, sys; from cosim.master import add_simulate_command;"
             "p = argparse.ArgumentParser(); add_simulate_command(p.add_subparsers());"
             "a = p.parse_args(sys.argv[1:]); raise SystemExit(a.handler(a))")
-    result = subprocess.run([sys.executable, "-c", code, "simulate", str(oscillator_ssp), "--out", str(tmp_path),
-                             "--fmu", f"b={fmus['faulty']}"], capture_output=True, text=True, cwd=REPO)
+    return subprocess.run([sys.executable, "-c", code, "simulate", *map(str, argv)], capture_output=True, text=True,
+                          cwd=REPO)
+
+
+def test_cli_fault_exits_nonzero_with_the_reason(fmus, tmp_path):
+    """An exception inside an FMU: exit code 2 and the reason, and the process ends cleanly."""
+    result = run_cli_process(follower(fmus, tmp_path / "ssp", "raise"), "--out", tmp_path / "run")
+    assert result.returncode == 2, result.stderr
+    assert "fault: component 'bad', at t = 0.5 s: fmi2DoStep returned fmi2Fatal" in result.stderr
+    assert "deliberate failure in do_step" in result.stderr
+    assert json.loads(result.stdout)["outcome"] == "fault"
+
+
+def test_cli_user_mistake_prints_one_line_without_traceback(oscillator_ssp, fmus, tmp_path):
+    result = run_cli_process(oscillator_ssp, "--out", tmp_path, "--fmu", f"b={fmus['faulty']}")
     assert result.returncode == 2
     assert result.stderr.startswith("error: 5 interface mismatch(es)")
     assert "Traceback" not in result.stderr

@@ -9,7 +9,11 @@ failure (what happens in the step that ends after fail_at):
 """
 import math
 
+from fmu_ports import hold_namespace
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+
+
+hold_namespace(globals())  # see fmu/fmu_ports.py
 
 
 class Faulty(Fmi2Slave):
