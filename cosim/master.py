@@ -414,11 +414,13 @@ class _Route:
 def simulate_ssp(ssp_dir: str | Path, stop_time: float | None = None, step_size: float | None = None,
                  algorithm: str = "jacobi", out_dir: str | Path | None = None,
                  fmu_overrides: Mapping[str, str | Path] | None = None,
-                 progress: Callable[[float], Any] | None = None) -> dict[str, Any]:
+                 progress: Callable[[float], Any] | None = None,
+                 on_row: Callable[[float, Mapping[str, float]], bool] | None = None) -> dict[str, Any]:
     """Run the SSP in `ssp_dir` from its DefaultExperiment start time to `stop_time` with macro step
     `step_size` (both default to the DefaultExperiment), writing trajectory.csv and summary.json
     into `out_dir` (default: ./simulate-<ssp name>). `fmu_overrides` puts other FMU files in place
-    of components. `progress(t)` is called after every step.
+    of components. `progress(t)` is called after every step; `on_row(t, {column: value})` with
+    every row written, and when it returns True the run ends there (outcome "stopped").
 
     Returns the summary. A failing FMU ends the run early with outcome "fault"; a broken SSP or FMU
     file or a mismatched interface raises CosimError (after writing summary.json)."""
@@ -463,16 +465,21 @@ def simulate_ssp(ssp_dir: str | Path, stop_time: float | None = None, step_size:
             macro_step = functools.partial(_gauss_seidel_step, sequence)
         sim_time = start_time
         try:
-            _write_row(writer, columns, slaves, sim_time)
-            for n in range(1, int(round((stop_time - start_time) / step_size)) + 1):
+            row = _write_row(writer, columns, slaves, sim_time)
+            stopped = on_row is not None and on_row(sim_time, row)
+            n_steps = int(round((stop_time - start_time) / step_size))
+            for n in range(1, n_steps + 1):
+                if stopped:
+                    break
                 next_time = _grid_time(start_time, n, step_size)
                 macro_step(sim_time, step_size, next_time)
                 sim_time = next_time
                 summary.update(steps=n, sim_time=sim_time)
-                _write_row(writer, columns, slaves, sim_time)
+                row = _write_row(writer, columns, slaves, sim_time)
                 if progress is not None:
                     progress(sim_time)
-            summary.update(outcome="completed", reason="")
+                stopped = on_row is not None and on_row(sim_time, row)
+            summary.update(outcome="stopped" if stopped and summary["steps"] < n_steps else "completed", reason="")
         except FmuFault as fault:
             summary["reason"] = str(fault)
         return summary
@@ -598,9 +605,11 @@ def _initialize(system: SystemStructure, slaves: Mapping[str, _Slave], routes: l
         slave.read_outputs(start_time)
 
 
-def _write_row(writer: TrajectoryWriter, columns: list[str], slaves: Mapping[str, _Slave], sim_time: float) -> None:
-    values = [v for slave in slaves.values() for v in slave.output_values()]
-    writer.write(sim_time, dict(zip(columns, values)))
+def _write_row(writer: TrajectoryWriter, columns: list[str], slaves: Mapping[str, _Slave],
+               sim_time: float) -> dict[str, float]:
+    row = dict(zip(columns, (v for slave in slaves.values() for v in slave.output_values())))
+    writer.write(sim_time, row)
+    return row
 
 
 # ---------------------------------------------------------------------------------------------

@@ -112,6 +112,20 @@ def test_stop_time_and_step_override_the_default_experiment(oscillator_ssp, tmp_
     assert len(read_trajectory(tmp_path / "trajectory.csv")) == 11
 
 
+def test_on_row_sees_every_row_and_can_end_the_run(oscillator_ssp, tmp_path):
+    seen = []
+
+    def on_row(t, row):
+        seen.append((t, row["b.x"]))
+        return row["b.x"] < -0.5  # stop once b has swung below -0.5
+
+    summary = simulate_ssp(oscillator_ssp, out_dir=tmp_path, on_row=on_row)
+    rows = read_trajectory(tmp_path / "trajectory.csv")
+    assert summary["outcome"] == "stopped" and summary["sim_time"] == rows["time"][-1] < STOP
+    assert seen == list(zip(rows["time"], rows["b.x"]))
+    assert rows["b.x"][-1] < -0.5 <= rows["b.x"][-2]
+
+
 def test_inline_parameter_values_are_read_too(oscillator_ssp, tmp_path):
     """SSP allows parameter values inside the .ssd: same system, same answer."""
     ssp = tmp_path / "inline"
