@@ -44,6 +44,8 @@ class Model:
     contact_stiffness: float           # effective (sphere and triangle in series)
     contact_damping: float             # effective (parallel)
     drive_limits: np.ndarray           # saturation of each drive, order of DRIVE_LINKS
+    body_spheres: np.ndarray           # positions along each module's axis from its axle
+    body_radius: float
 
 
 def _box_inertia(mass: float, lx: float, ly: float, lz: float) -> np.ndarray:
@@ -130,8 +132,9 @@ def build(mbs: exu.MainSystem, params: dict, profile: np.ndarray, friction: floa
     body_contact = _terrain_contact(mbs, ground_marker, profile, friction, s, sphere_sphere=False)
     body_radius = v["module_height"] / 2.0
     reach = v["module_length"] / 2.0 - body_radius
+    body_spheres = np.linspace(-reach, reach, BODY_SPHERES)
     for link in MODULES:
-        for x in np.linspace(-reach, reach, BODY_SPHERES):
+        for x in body_spheres:
             marker = mbs.AddMarker(eii.MarkerKinematicTreeRigid(objectNumber=tree, linkNumber=link,
                                                                 localPosition=[float(x), 0, 0]))
             body_contact.AddSphereWithMarker(marker, body_radius, s["contact_stiffness"], s["contact_damping"], 0)
@@ -140,7 +143,7 @@ def build(mbs: exu.MainSystem, params: dict, profile: np.ndarray, friction: floa
 
     limits = np.array([v["wheel_torque_max"]] * 6 + [v["extension_force_max"]] * 2 + [v["bend_torque_max"]])
     return Model(mbs=mbs, tree=tree, contacts=(wheel_contact, body_contact), wheel_spheres=wheel_spheres, contact_stiffness=k_eff,
-                 contact_damping=d_eff, drive_limits=limits)
+                 contact_damping=d_eff, drive_limits=limits, body_spheres=body_spheres, body_radius=body_radius)
 
 
 def _terrain_contact(mbs: exu.MainSystem, ground_marker: exu.MarkerIndex, profile: np.ndarray, friction: float,

@@ -17,6 +17,9 @@ from .terrain import Profile
 DIVERGED = 1e4
 # Relative tolerance for dt being a whole number of integrator steps.
 STEP_TOLERANCE = 1e-9
+# The module bodies' contact is computed only while a body sphere is closer to the terrain than
+# this plus twice the distance the fastest sphere moves in an exchange step [m].
+BODY_CONTACT_MARGIN = 0.03
 
 
 class PlantError(RuntimeError):
@@ -113,6 +116,7 @@ class Plant:
                               f"the exchange step {dt!r} s must be a whole multiple of the integrator step "
                               f"{self._step!r} s")
         self._apply_commands()
+        self._gate_body_contact(dt)
         start_time, end_time = self.time, (self._steps_done + steps) * self._step
         if self._solver is None:
             self._start_solver(start_time, end_time)
@@ -123,6 +127,27 @@ class Plant:
             self._rescue(start_state, start_time, end_time)
         self._steps_done += steps
         self._outputs = self._measure()
+
+    def _gate_body_contact(self, dt: float) -> None:
+        """Each body sphere costs a tree-marker update per right-hand side: switch the body
+        contact set off while every body sphere is clear of the terrain."""
+        q = self._coordinates()
+        q_t = np.asarray(self._mbs.systemData.GetODE2Coordinates_t())
+        eps = 1e-6
+        now, ahead = self._body_points(q), self._body_points(q + eps * q_t)
+        travel = float(np.max(np.hypot(*(ahead - now).T))) / eps * dt
+        near = self._profile.clearance(now) - self._model.body_radius < BODY_CONTACT_MARGIN + 2 * travel
+        body_contact = self._model.contacts[1]
+        if near and not body_contact.isActive:
+            body_contact.isActive = True
+            body_contact.UpdateContacts(self._mbs)
+        elif not near and body_contact.isActive:
+            body_contact.isActive = False
+
+    def _body_points(self, q: np.ndarray) -> np.ndarray:
+        axles, rotations, _ = self._kinematics.poses(q)
+        along = self._model.body_spheres
+        return np.concatenate([axle[[0, 2]] + along[:, None] * rot[[0, 2], 0] for axle, rot in zip(axles, rotations)])
 
     def _solve(self, solver, settings: exu.SimulationSettings, start_time: float, end_time: float) -> bool:
         # SolveSteps runs (it.endTime - it.startTime) / step size steps from the current state

@@ -50,6 +50,13 @@ class Profile:
             return max_range
         return float(min(t[hit].min(), max_range))
 
+    def clearance(self, points: np.ndarray) -> float:
+        """Smallest distance from any of the points (n, 2) to the profile."""
+        rel = points[:, None, :] - self.start[None, :, :]
+        s = np.clip(np.einsum("sj,nsj->ns", self.delta, rel) / self.length_sq, 0.0, 1.0)
+        offset = rel - s[:, :, None] * self.delta[None, :, :]
+        return float(np.sqrt(np.einsum("nsj,nsj->ns", offset, offset).min()))
+
     def normal_forces(self, centres: np.ndarray, velocities: np.ndarray, radius: float,
                       stiffness: float, damping: float) -> np.ndarray:
         """Normal force on each circle (centres and velocities (n, 2)) from a penalty

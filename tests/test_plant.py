@@ -244,3 +244,22 @@ def test_impossible_step_settings_raise_a_clear_error():
     with pytest.raises(ConfigError, match="step_size"):
         plant.advance(0.002)  # shorter than one integrator step
     plant.close()
+
+
+def test_module_bodies_touch_the_terrain():
+    """A step higher than the frame's ground clearance: the front module's body end meets
+    the wall's edge before the front wheels do, and stops the vehicle there."""
+    wall, height = 1.8, 0.16
+    plant = Plant(scenario(friction=0.7, obstacles=[{"type": "step", "x": wall, "height": height}]))
+    v = plant._params["vehicle"]
+    push = dict.fromkeys(WHEEL_TORQUES[4:], 6.0)
+    before = run(plant, 1.5, push)
+    out = run(plant, 0.5, push)
+    plant.close()
+    radius = v["module_height"] / 2  # the end sphere, centred on the axis at the wheel height
+    end_centre = v["module_length"] / 2 - radius
+    expected = wall - end_centre - math.sqrt(radius**2 - (v["wheel_radius"] - height) ** 2)
+    wheel_at_edge = wall - math.sqrt(v["wheel_radius"] ** 2 - (v["wheel_radius"] - height) ** 2)
+    assert out["x_front"] == pytest.approx(expected, abs=0.01)
+    assert out["x_front"] < wheel_at_edge - 0.02
+    assert abs(out["x_front"] - before["x_front"]) < 0.01  # held there (it rocks a little)
