@@ -283,9 +283,12 @@ class _Slave:
             status = self._get[type_name](self.fmu.component, vrs, len(names), values)
             if status > FMI2_WARNING:
                 self._fail(sim_time, f"fmi2Get{type_name} returned {_status_name(status)}", status)
-            if type_name == "Real" and not np.isfinite(view).all():
-                bad = names[int(np.flatnonzero(~np.isfinite(view))[0])]
-                raise FmuFault(self.name, bad, sim_time, f"output is {float(view[names.index(bad)])}")
+            # a sum is finite when every term is (a cheap test for few values); an overflowing
+            # sum of finite values is told apart by the search
+            if type_name == "Real" and not math.isfinite(sum(values)):
+                bad = np.flatnonzero(~np.isfinite(view))
+                if bad.size:
+                    raise FmuFault(self.name, names[bad[0]], sim_time, f"output is {float(view[bad[0]])}")
 
     def write_inputs(self, sim_time: float) -> None:
         for type_name, (names, vrs, values, _) in self.inp.items():
@@ -468,10 +471,11 @@ def simulate_ssp(ssp_dir: str | Path, stop_time: float | None = None, step_size:
             row = _write_row(writer, columns, slaves, sim_time)
             stopped = on_row is not None and on_row(sim_time, row)
             n_steps = int(round((stop_time - start_time) / step_size))
+            grid = _time_grid(start_time, n_steps, step_size)
             for n in range(1, n_steps + 1):
                 if stopped:
                     break
-                next_time = _grid_time(start_time, n, step_size)
+                next_time = grid[n]
                 macro_step(sim_time, step_size, next_time)
                 sim_time = next_time
                 summary.update(steps=n, sim_time=sim_time)
@@ -542,9 +546,9 @@ def _experiment(system: SystemStructure, stop_time: float | None,
     return start, stop, step
 
 
-def _grid_time(start_time: float, n: int, step_size: float) -> float:
-    """The n-th communication point, rounded so that 0.1 + 0.2 is written as 0.3."""
-    return round(start_time + n * step_size, TIME_DIGITS)
+def _time_grid(start_time: float, n_steps: int, step_size: float) -> list[float]:
+    """The communication points, rounded so that 0.1 + 0.2 is written as 0.3."""
+    return np.round(start_time + np.arange(n_steps + 1) * step_size, TIME_DIGITS).tolist()
 
 
 def _fmu_sources(system: SystemStructure, overrides: Mapping[str, str | Path]) -> dict[str, Path]:
