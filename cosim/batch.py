@@ -294,14 +294,13 @@ def execute_run(job: Mapping[str, Any]) -> dict[str, Any]:
     if out.exists():
         shutil.rmtree(out)  # what a faulted earlier attempt left
     out.mkdir(parents=True)
-    (out / JOB_FILE).write_text(json.dumps(job, indent=2))
+    (out / JOB_FILE).write_text(json.dumps({**job, "worker_pid": os.getpid()}, indent=2))
     record = {"run_id": job["run_id"], "index": job["index"], "values": job["values"],
               **{k: None for k in RESULT_COLUMNS}}
     start = time.perf_counter()
     with (out / STDERR_FILE).open("w") as stderr:
         child = subprocess.Popen([sys.executable, "-m", "cosim.batch", str(out / JOB_FILE)], stdout=subprocess.DEVNULL,
-                                 stderr=stderr, cwd=REPO_ROOT, start_new_session=True,
-                                 preexec_fn=_die_with_parent)
+                                 stderr=stderr, cwd=REPO_ROOT, start_new_session=True)
         status, peak_kb = _wait(child, job["wall_limit"])
     record["wall_time"] = time.perf_counter() - start
     record["peak_rss_mb"] = round(peak_kb / 1024, 1) if peak_kb else None
@@ -328,10 +327,13 @@ def execute_run(job: Mapping[str, Any]) -> dict[str, Any]:
     return record
 
 
-def _die_with_parent() -> None:
-    """In the child, before the run starts: the kernel kills it when its worker dies (Linux)."""
+def _die_with_parent(parent: int) -> None:
+    """In the run's process: the kernel kills it when its worker dies (Linux), so that a dead
+    or stopped batch leaves no run behind."""
     if sys.platform.startswith("linux"):
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent:  # the worker died before that took hold
+        os._exit(1)
 
 
 def _wait(child: subprocess.Popen, wall_limit: float) -> tuple[str, int]:
@@ -346,7 +348,7 @@ def _wait(child: subprocess.Popen, wall_limit: float) -> tuple[str, int]:
             text = f"signal {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
             return text, usage.ru_maxrss
         if time.monotonic() > deadline:
-            os.killpg(child.pid, signal.SIGKILL)
+            os.killpg(child.pid, signal.SIGKILL)  # the run's own session: its process and any it started
             _, _, usage = os.wait4(child.pid, 0)
             child.returncode = -signal.SIGKILL
             return "timeout", usage.ru_maxrss
@@ -374,6 +376,7 @@ def _run_job_file(job_path: str) -> int:
     """The child process: run the job's scenario with its runner, write the result file."""
     job_path = Path(job_path)
     job = json.loads(job_path.read_text())
+    _die_with_parent(job["worker_pid"])
     result_path = job_path.parent / RESULT_FILE
     try:
         runner = load_runner(job["runner"])
