@@ -10,6 +10,7 @@ import argparse
 import csv
 import datetime as _dt
 import json
+import sys
 import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -62,8 +63,9 @@ def load_cases(cases_file: str | Path = CASES_FILE) -> dict[str, dict[str, Any]]
 
 
 def update_references(names: Sequence[str] | None = None, cases_file: str | Path = CASES_FILE,
-                      out_dir: str | Path = REFERENCE_DIR) -> dict[str, dict[str, Any]]:
-    """Run each case (all when `names` is empty) and write its CSV and JSON; returns name -> JSON."""
+                      out_dir: str | Path = REFERENCE_DIR) -> tuple[dict[str, dict[str, Any]], dict[str, str]]:
+    """Run each case (all when `names` is empty) and write its CSV and JSON. Returns
+    (name -> the JSON written, name -> why a case was refused; its old reference is kept)."""
     from .run import run_scenario
 
     cases = load_cases(cases_file)
@@ -71,14 +73,14 @@ def update_references(names: Sequence[str] | None = None, cases_file: str | Path
     if unknown:
         raise ConfigError(cases_file, f"cases.{unknown[0]}", f"no such case (known: {', '.join(cases)})")
     out_dir = Path(out_dir)
-    written = {}
+    written, refused = {}, {}
     for name in names or list(cases):
         case = cases[name]
         with tempfile.TemporaryDirectory(prefix=f"reference-{name}-") as tmp:
             summary = run_scenario(REPO_ROOT / case["scenario"], coupling=case["coupling"], out_dir=tmp, plots=False)
             if summary["outcome"] in REFUSED_OUTCOMES:
-                raise RuntimeError(f"reference {name}: the run ended in {summary['outcome']} "
-                                   f"({summary.get('reason')}); the old reference is kept")
+                refused[name] = f"the run ended in {summary['outcome']} ({summary.get('reason')})"
+                continue
             write_reference_csv(Path(tmp) / "trajectory.csv", out_dir / f"{name}.csv", case["tolerances"])
         meta = {
             "name": name,
@@ -94,7 +96,7 @@ def update_references(names: Sequence[str] | None = None, cases_file: str | Path
         }
         (out_dir / f"{name}.json").write_text(json.dumps(meta, indent=2) + "\n")
         written[name] = meta
-    return written
+    return written, refused
 
 
 def write_reference_csv(trajectory: Path, out: Path, tolerances: Mapping[str, Any]) -> None:
@@ -123,10 +125,14 @@ def add_reference_command(subparsers: argparse._SubParsersAction) -> argparse.Ar
 
 
 def reference_update_command(args: argparse.Namespace) -> int:
+    """Exit 1 when a case was refused (its run faulted)."""
     cases_file = Path(args.cases)
-    for name, meta in update_references(args.names, cases_file, out_dir=cases_file.parent).items():
+    written, refused = update_references(args.names, cases_file, out_dir=cases_file.parent)
+    for name, meta in written.items():
         print(f"{name}: {meta['outcome']} after {meta['sim_time']:.2f} s -> {cases_file.parent / name}.csv")
-    return 0
+    for name, why in refused.items():
+        print(f"{name}: not updated, {why}; the old reference is kept", file=sys.stderr)
+    return 1 if refused else 0
 
 
 def reference_list_command(args: argparse.Namespace) -> int:

@@ -190,7 +190,9 @@ def test_reference_update_then_an_identical_run_passes(tmp_path):
     cases.write_text(tomli_w.dumps({"tolerances": TOLERANCES})
                      + '[cases.short]\nscenario = "sweeps/bench_base.toml"\ncoupling = "standalone"\n'
                        '[cases.short.tolerances]\nx = {time = 0.1, value = 0.01}\n')
-    meta = update_references(["short"], cases, out_dir=tmp_path)["short"]
+    written, refused = update_references(["short"], cases, out_dir=tmp_path)
+    assert not refused
+    meta = written["short"]
     assert meta["tolerances"]["x"] == {"time": 0.1, "value": 0.01} and meta["coupling"] == "standalone"
     assert meta["command"] == "python -m cosim reference update short"
     assert json.loads((tmp_path / "short.json").read_text()) == meta
