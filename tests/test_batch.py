@@ -283,3 +283,18 @@ def test_controller_keys_are_checked_by_the_controller_before_anything_runs(tmp_
     with pytest.raises(ConfigError) as error:
         expand_runs(load_sweep(bad))
     assert error.value.key == "thresholds.stepr" and "bad.toml (run 0" in error.value.source
+
+
+def test_dry_run_lists_the_runs_and_runs_nothing(tmp_path, capsys):
+    import argparse
+
+    from cosim.batch import add_batch_command
+
+    parser = argparse.ArgumentParser()
+    add_batch_command(parser.add_subparsers())
+    path = write_sweep(tmp_path, '[grid]\n"terrain.friction" = [0.3, 0.5, 0.7]\n')
+    args = parser.parse_args(["batch", str(path), "--dry-run", "--out", str(tmp_path / "out")])
+    assert args.handler(args) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[-1] == "3 runs, all valid" and "terrain.friction = 0.7" in lines[2]
+    assert not (tmp_path / "out").exists()
