@@ -135,3 +135,30 @@ def test_the_variants_swap_in_by_fmu_override(project_fmus, tmp_path, swap):
     summary = simulate_ssp(ssp, stop_time=0.3, out_dir=tmp_path / "run", fmu_overrides=overrides)
     assert summary["outcome"] == "completed", summary["reason"]
     assert summary["components"][next(iter(swap))] == str(next(iter(overrides.values())))
+
+
+def test_gauss_seidel_through_the_fmus_equals_the_in_process_loop(project_fmus, tmp_path):
+    """Controller first, then plant, each macro step: the order of cosim.standalone's loop. The FMU
+    layer must change nothing: every plant output agrees exactly."""
+    from controller import Controller, load_settings
+    from cosim.standalone import simulate_standalone
+    from interface.scenario import load_scenario
+
+    scenario = load_scenario(FLAT)
+    settings = load_settings(scenario.params, scenario.speed, overrides=scenario.controller,
+                             overrides_source=scenario.source)
+    direct = []
+
+    def keep(t, row):
+        direct.append([t, *(row[s.name] for s in PLANT_OUTPUTS)])
+        return t >= 1.0 - 1e-9
+
+    simulate_standalone(scenario, Controller(settings), 0.01, keep)
+    ssp = plant_controller_ssp(project_fmus, tmp_path / "ssp")
+    assert simulate_ssp(ssp, algorithm="gauss-seidel", out_dir=tmp_path / "run")["outcome"] == "completed"
+    rows = read_trajectory(tmp_path / "run" / "trajectory.csv")
+    direct = np.array(direct)
+    np.testing.assert_allclose(rows["time"], direct[:, 0], rtol=0, atol=1e-12)
+    through_fmus = np.column_stack([rows[f"plant.{s.name}"] for s in PLANT_OUTPUTS])
+    np.testing.assert_array_equal(through_fmus, direct[:, 1:])
+    assert rows["plant.x"][-1] > rows["plant.x"][0] + 0.01  # and something happened: it drove
