@@ -130,13 +130,8 @@ class Plant:
 
     def _gate_body_contact(self, dt: float) -> None:
         """Each body sphere costs a tree-marker update per right-hand side: switch the body
-        contact set off while every body sphere is clear of the terrain."""
-        q = self._coordinates()
-        q_t = np.asarray(self._mbs.systemData.GetODE2Coordinates_t())
-        eps = 1e-6
-        now, ahead = self._body_points(q), self._body_points(q + eps * q_t)
-        travel = float(np.max(np.hypot(*(ahead - now).T))) / eps * dt
-        near = self._profile.clearance(now) - self._model.body_radius < BODY_CONTACT_MARGIN + 2 * travel
+        contact set off while every body sphere is clear of the terrain (as last measured)."""
+        near = self._body_clearance < BODY_CONTACT_MARGIN + 2 * self._body_speed * dt
         body_contact = self._model.contacts[1]
         if near and not body_contact.isActive:
             body_contact.isActive = True
@@ -144,8 +139,7 @@ class Plant:
         elif not near and body_contact.isActive:
             body_contact.isActive = False
 
-    def _body_points(self, q: np.ndarray) -> np.ndarray:
-        axles, rotations, _ = self._kinematics.poses(q)
+    def _body_points(self, axles: list[np.ndarray], rotations: list[np.ndarray]) -> np.ndarray:
         along = self._model.body_spheres
         return np.concatenate([axle[[0, 2]] + along[:, None] * rot[[0, 2], 0] for axle, rot in zip(axles, rotations)])
 
@@ -245,22 +239,24 @@ class Plant:
         return np.asarray(self._mbs.systemData.GetODE2Coordinates())
 
     def _measure(self) -> dict[str, float]:
-        """Every output at the current state; noise and dropout drawn once per sample."""
+        """Every output at the current state; noise and dropout drawn once per sample. Also
+        what the body-contact gate needs for the next exchange step."""
         q = self._coordinates()
         q_t = np.asarray(self._mbs.systemData.GetODE2Coordinates_t())
         axles, rotations, wheels = self._kinematics.poses(q)
-        sensors, s = self._sensors, self._sensors
+        eps = 1e-6  # point velocities as a directional derivative of the kinematics
+        axles_ahead, rotations_ahead, wheels_ahead = self._kinematics.poses(q + eps * q_t)
+        s = self._sensors
 
-        ranges = []
+        origins, directions = [], []
         for module_index, mount, angle in ((0, s["range_1_mount_x"], s["range_1_angle_deg"]),
                                            (0, s["range_2_mount_x"], s["range_2_angle_deg"]),
                                            (2, s["range_3_mount_x"], s["range_3_angle_deg"])):
             rot = rotations[module_index]
-            origin = axles[module_index] + mount * rot[:, 0]
             theta = math.radians(angle)
-            direction = rot @ np.array([math.cos(theta), 0.0, -math.sin(theta)])
-            ranges.append(self._profile.ray_cast(origin[[0, 2]], direction[[0, 2]], s["range_max"]))
-        ranges = np.array(ranges)
+            origins.append((axles[module_index] + mount * rot[:, 0])[[0, 2]])
+            directions.append((rot @ np.array([math.cos(theta), 0.0, -math.sin(theta)]))[[0, 2]])
+        ranges = self._profile.ray_casts(np.array(origins), np.array(directions), s["range_max"])
         if s["range_noise_std"] > 0:
             ranges = ranges + self._rng.normal(0.0, s["range_noise_std"], 3)
         if s["range_dropout"] > 0:
@@ -276,18 +272,20 @@ class Plant:
         sensor_values = [*ranges, *inclinations, joints[0], -q_t[m.BEND], joints[1], joints[2],
                          q_t[m.FRONT], -q_t[m.REAR], *q_t[list(m.WHEELS)]]
 
+        # normal forces with the contact law GeneralContact applies (stiffness in series,
+        # damping in parallel), from each wheel's penetration and penetration rate
+        wheel_velocities = (wheels_ahead - wheels)[:, [0, 2]] / eps
+        normal_forces = self._profile.normal_forces(wheels[:, [0, 2]], wheel_velocities, self._vehicle["wheel_radius"],
+                                                    self._model.contact_stiffness, self._model.contact_damping)
         pitch, roll = pitch_roll(rotations[1])
-        truth_values = [q[0], q[2], pitch, roll, axles[0][0], axles[2][0], *self._normal_forces(q, q_t, wheels)]
+        truth_values = [q[0], q[2], pitch, roll, axles[0][0], axles[2][0], *normal_forces]
+
+        body = self._body_points(axles, rotations)
+        body_ahead = self._body_points(axles_ahead, rotations_ahead)
+        self._body_clearance = self._profile.clearance(body) - self._model.body_radius
+        self._body_speed = float(np.max(np.hypot(*(body_ahead - body).T))) / eps
+
         values = sensor_values + truth_values
         names = SENSOR_NAMES + GROUND_TRUTH_NAMES
         assert len(values) == len(names) == len(PLANT_OUTPUTS)
         return {name: float(value) + 0.0 for name, value in zip(names, values)}  # + 0.0: no -0.0
-
-    def _normal_forces(self, q: np.ndarray, q_t: np.ndarray, wheels: np.ndarray) -> np.ndarray:
-        """Each wheel's normal contact force, from its penetration and penetration rate with
-        the contact law GeneralContact applies (stiffness in series, damping in parallel)."""
-        eps = 1e-6  # wheel centre velocities as a directional derivative of the kinematics
-        _, _, ahead = self._kinematics.poses(q + eps * q_t)
-        velocities = (ahead - wheels) / eps
-        return self._profile.normal_forces(wheels[:, [0, 2]], velocities[:, [0, 2]], self._vehicle["wheel_radius"],
-                                           self._model.contact_stiffness, self._model.contact_damping)

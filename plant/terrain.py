@@ -36,19 +36,18 @@ class Profile:
         xs, zs = self.points[:, 0], self.points[:, 1]
         return float(np.interp(x, xs, zs))
 
-    def ray_cast(self, origin: np.ndarray, direction: np.ndarray, max_range: float) -> float:
-        """Distance along the unit x-z direction to the first crossing of the profile,
-        or max_range when it crosses nothing closer."""
+    def ray_casts(self, origins: np.ndarray, directions: np.ndarray, max_range: float) -> np.ndarray:
+        """For each ray (origins and directions (n, 2)), the distance along its direction to
+        the first crossing of the profile, or max_range when it crosses nothing closer. A
+        direction that is the x-z projection of a 3D unit vector gives the 3D distance."""
         # origin + t*direction = start + s*delta, solved for t and s on every segment
-        denom = direction[0] * self.delta[:, 1] - direction[1] * self.delta[:, 0]
-        rel = self.start - origin
+        denom = directions[:, None, 0] * self.delta[None, :, 1] - directions[:, None, 1] * self.delta[None, :, 0]
+        rel = self.start[None, :, :] - origins[:, None, :]
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = (rel[:, 0] * self.delta[:, 1] - rel[:, 1] * self.delta[:, 0]) / denom
-            s = (rel[:, 0] * direction[1] - rel[:, 1] * direction[0]) / denom
+            t = (rel[..., 0] * self.delta[None, :, 1] - rel[..., 1] * self.delta[None, :, 0]) / denom
+            s = (rel[..., 0] * directions[:, None, 1] - rel[..., 1] * directions[:, None, 0]) / denom
         hit = (np.abs(denom) > 1e-14) & (t >= 0.0) & (s >= 0.0) & (s <= 1.0)
-        if not np.any(hit):
-            return max_range
-        return float(min(t[hit].min(), max_range))
+        return np.minimum(np.where(hit, t, np.inf).min(axis=1), max_range)
 
     def clearance(self, points: np.ndarray) -> float:
         """Smallest distance from any of the points (n, 2) to the profile."""
