@@ -60,36 +60,35 @@ def write_ssp(ssp_dir: str | Path, components: Sequence[ComponentSpec],
     resources = ssp_dir / "resources"
     resources.mkdir(parents=True, exist_ok=True)
 
-    e = _Elements()
-    root = e.ssd("SystemStructureDescription", version="1.0", name=name)
-    system = e.ssd("System", root, name=name)
-    elements = e.ssd("Elements", system)
+    root = _ssd("SystemStructureDescription", version="1.0", name=name)
+    system = _ssd("System", root, name=name)
+    elements = _ssd("Elements", system)
     for spec in components:
         fmu_name = f"{spec.name}.fmu"
         shutil.copyfile(spec.fmu, resources / fmu_name)
-        component = e.ssd("Component", elements, name=spec.name, type=FMU_MIME_TYPE,
-                          source=f"resources/{fmu_name}")
-        connectors = e.ssd("Connectors", component)
+        component = _ssd("Component", elements, name=spec.name, type=FMU_MIME_TYPE,
+                         source=f"resources/{fmu_name}")
+        connectors = _ssd("Connectors", component)
         for kind, signals in (("input", spec.inputs), ("output", spec.outputs)):
             for signal in signals:
                 if signal.type not in SIGNAL_TYPES:
                     raise ValueError(f"component {spec.name}, signal {signal.name}: type {signal.type!r} "
                                      f"(expected one of {', '.join(SIGNAL_TYPES)})")
-                connector = e.ssd("Connector", connectors, name=signal.name, kind=kind)
-                e.ssc(signal.type, connector)
+                connector = _ssd("Connector", connectors, name=signal.name, kind=kind)
+                _ssc(signal.type, connector)
         if spec.parameters:
             ssv = f"resources/{spec.name}.ssv"
             _write_parameter_set(ssp_dir / ssv, spec.name, spec.parameters)
-            bindings = e.ssd("ParameterBindings", component)
-            e.ssd("ParameterBinding", bindings, source=ssv)
+            bindings = _ssd("ParameterBindings", component)
+            _ssd("ParameterBinding", bindings, source=ssv)
     if connections:
-        wires = e.ssd("Connections", system)
+        wires = _ssd("Connections", system)
         for start_element, start_connector, end_element, end_connector in connections:
-            e.ssd("Connection", wires, startElement=start_element, startConnector=start_connector,
-                  endElement=end_element, endConnector=end_connector)
-    experiment = e.ssd("DefaultExperiment", root, startTime=_number(start_time),
-                       **({"stopTime": _number(stop_time)} if stop_time is not None else {}))
-    annotation = e.ssc("Annotation", e.ssd("Annotations", experiment), type=OSP_ANNOTATION)
+            _ssd("Connection", wires, startElement=start_element, startConnector=start_connector,
+                 endElement=end_element, endConnector=end_connector)
+    experiment = _ssd("DefaultExperiment", root, startTime=_number(start_time),
+                      **({"stopTime": _number(stop_time)} if stop_time is not None else {}))
+    annotation = _ssc("Annotation", _ssd("Annotations", experiment), type=OSP_ANNOTATION)
     algorithm = etree.SubElement(annotation, f"{{{OSP_NS}}}Algorithm")
     etree.SubElement(algorithm, f"{{{OSP_NS}}}FixedStepAlgorithm", baseStepSize=_number(step_size))
     etree.ElementTree(root).write(str(ssp_dir / SSD_NAME), pretty_print=True, xml_declaration=True,
@@ -98,7 +97,9 @@ def write_ssp(ssp_dir: str | Path, components: Sequence[ComponentSpec],
 
 
 def connect_by_name(components: Sequence[ComponentSpec]) -> list[tuple[str, str, str, str]]:
-    """Each input wired to the single output of the same name of another component."""
+    """Each input wired to the single output of the same name of another component, in the order
+    of the components and their inputs. (For plant then controller, the first connection starts at
+    the controller, so cosim.master's Gauss-Seidel steps the controller first, then the plant.)"""
     connections = []
     for target in components:
         for signal in target.inputs:
@@ -137,18 +138,16 @@ def _number(value: float) -> str:
     return repr(float(value))
 
 
-class _Elements:
-    """Element makers in the ssd and ssc namespaces."""
+def _ssd(tag: str, parent=None, **attributes):
+    return _element(SSD_NS, tag, parent, attributes)
 
-    def ssd(self, tag: str, parent=None, **attributes):
-        return self._make(SSD_NS, tag, parent, attributes)
 
-    def ssc(self, tag: str, parent=None, **attributes):
-        return self._make(SSC_NS, tag, parent, attributes)
+def _ssc(tag: str, parent=None, **attributes):
+    return _element(SSC_NS, tag, parent, attributes)
 
-    @staticmethod
-    def _make(namespace: str, tag: str, parent, attributes):
-        qualified = f"{{{namespace}}}{tag}"
-        if parent is None:
-            return etree.Element(qualified, attributes, nsmap=NSMAP)
-        return etree.SubElement(parent, qualified, attributes)
+
+def _element(namespace: str, tag: str, parent, attributes):
+    qualified = f"{{{namespace}}}{tag}"
+    if parent is None:
+        return etree.Element(qualified, attributes, nsmap=NSMAP)
+    return etree.SubElement(parent, qualified, attributes)
