@@ -230,14 +230,20 @@ def test_a_missing_ssp_directory_is_reported(tmp_path):
         simulate_ssp(tmp_path / "none", out_dir=tmp_path / "run")
 
 
-def test_a_connection_to_a_signal_that_does_not_exist_is_named(oscillator_ssp, tmp_path):
+@pytest.mark.parametrize("edit, mismatch", [
+    (('startConnector="x" endElement="b"', 'startConnector="speed" endElement="b"'),
+     "connection a.speed -> b.u: start a.speed: FMU a.fmu has no variable 'speed'"),
+    (('endElement="b"', 'endElement="c"'),
+     "connection a.x -> c.u: end c.u: there is no component 'c'"),
+])
+def test_a_connection_to_a_signal_that_does_not_exist_is_named(oscillator_ssp, tmp_path, edit, mismatch):
     ssp = tmp_path / "ssp"
     shutil.copytree(oscillator_ssp, ssp)
     ssd = ssp / "SystemStructure.ssd"
-    ssd.write_text(ssd.read_text().replace('startConnector="x" endElement="b"', 'startConnector="speed" endElement="b"'))
+    ssd.write_text(ssd.read_text().replace(*edit))
     with pytest.raises(InterfaceMismatchError) as caught:
         simulate_ssp(ssp, out_dir=tmp_path / "run")
-    assert caught.value.mismatches == ["connection a.speed -> b.u: start a.speed: FMU a.fmu has no variable 'speed'"]
+    assert caught.value.mismatches == [mismatch]
 
 
 def test_swapping_in_an_fmu_with_another_interface_lists_every_mismatch_at_once(fmus, oscillator_ssp, tmp_path):
