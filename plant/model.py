@@ -39,7 +39,7 @@ BODY_SPHERES = 5
 class Model:
     mbs: exu.MainSystem
     tree: exu.ObjectIndex
-    contacts: tuple                    # GeneralContact of the wheels, of the module bodies
+    contacts: tuple                    # GeneralContact of the wheels, then two of the bodies
     wheel_spheres: list[int]           # local indices in the wheel contact, wheel order
     contact_stiffness: float           # effective (sphere and triangle in series)
     contact_damping: float             # effective (parallel)
@@ -117,41 +117,43 @@ def build(mbs: exu.MainSystem, params: dict, profile: np.ndarray, friction: floa
 
     ground_marker = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=mbs.AddObject(eii.ObjectGround()),
                                                       localPosition=[0, 0, 0]))
-    # Two contact sets against the same terrain. Wheels: sphere-sphere contact stays on, because
-    # with it off Exudyn also skips the sphere-triangle Jacobian and Newton diverges; the wheels
-    # never touch each other (axles stay >= axle_spacing apart). Bodies: their spheres overlap
-    # one another along the module, so sphere-sphere contact must be off there; their terrain
-    # contact then enters Newton without a Jacobian, acceptable for occasional body contact.
-    wheel_contact = _terrain_contact(mbs, ground_marker, profile, friction, s, sphere_sphere=True)
+    # Contact sets against the same terrain, all with sphere-sphere contact on: with it off,
+    # Exudyn also skips the sphere-triangle Jacobian and Newton stalls. So no two spheres of a
+    # set may overlap: the wheels never do (axles stay >= axle_spacing apart, body spheres lie
+    # track/2 to the side), but neighbouring body spheres along a module do, so they alternate
+    # between two body sets (spheres of different modules stay >= 0.2 m apart).
+    wheel_contact = _terrain_contact(mbs, ground_marker, profile, friction, s)
     wheel_spheres = []
     for link in WHEELS:
         marker = mbs.AddMarker(eii.MarkerKinematicTreeRigid(objectNumber=tree, linkNumber=link,
                                                             localPosition=[0, 0, 0]))
         wheel_spheres.append(wheel_contact.AddSphereWithMarker(marker, r, s["contact_stiffness"],
                                                                s["contact_damping"], 0))
-    body_contact = _terrain_contact(mbs, ground_marker, profile, friction, s, sphere_sphere=False)
+    body_contacts = (_terrain_contact(mbs, ground_marker, profile, friction, s),
+                     _terrain_contact(mbs, ground_marker, profile, friction, s))
     body_radius = v["module_height"] / 2.0
     reach = v["module_length"] / 2.0 - body_radius
     body_spheres = np.linspace(-reach, reach, BODY_SPHERES)
     for link in MODULES:
-        for x in body_spheres:
+        for i, x in enumerate(body_spheres):
             marker = mbs.AddMarker(eii.MarkerKinematicTreeRigid(objectNumber=tree, linkNumber=link,
                                                                 localPosition=[float(x), 0, 0]))
-            body_contact.AddSphereWithMarker(marker, body_radius, s["contact_stiffness"], s["contact_damping"], 0)
-    for contact in (wheel_contact, body_contact):
+            body_contacts[i % 2].AddSphereWithMarker(marker, body_radius, s["contact_stiffness"],
+                                                     s["contact_damping"], 0)
+    for contact in (wheel_contact, *body_contacts):
         _size_search_tree(contact, profile, r + spacing)
 
     limits = np.array([v["wheel_torque_max"]] * 6 + [v["extension_force_max"]] * 2 + [v["bend_torque_max"]])
-    return Model(mbs=mbs, tree=tree, contacts=(wheel_contact, body_contact), wheel_spheres=wheel_spheres, contact_stiffness=k_eff,
+    return Model(mbs=mbs, tree=tree, contacts=(wheel_contact, *body_contacts), wheel_spheres=wheel_spheres, contact_stiffness=k_eff,
                  contact_damping=d_eff, drive_limits=limits, body_spheres=body_spheres, body_radius=body_radius)
 
 
 def _terrain_contact(mbs: exu.MainSystem, ground_marker: exu.MarkerIndex, profile: np.ndarray, friction: float,
-                     solver: dict, sphere_sphere: bool) -> exu.GeneralContact:
+                     solver: dict) -> exu.GeneralContact:
     contact = mbs.AddGeneralContact()
     contact.SetFrictionPairings(np.array([[friction]]))
     contact.frictionProportionalZone = solver["friction_proportional_zone"]
-    contact.sphereSphereContact = sphere_sphere
+    contact.sphereSphereContact = True
     # a wheel on a step corner touches the edge of two triangles at one point: count it once
     contact.excludeDuplicatedTrigSphereContactPoints = True
     points, triangles = contact_mesh(profile)

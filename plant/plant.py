@@ -132,12 +132,12 @@ class Plant:
         """Each body sphere costs a tree-marker update per right-hand side: switch the body
         contact set off while every body sphere is clear of the terrain (as last measured)."""
         near = self._body_clearance < BODY_CONTACT_MARGIN + 2 * self._body_speed * dt
-        body_contact = self._model.contacts[1]
-        if near and not body_contact.isActive:
-            body_contact.isActive = True
-            body_contact.UpdateContacts(self._mbs)
-        elif not near and body_contact.isActive:
-            body_contact.isActive = False
+        for body_contact in self._model.contacts[1:]:
+            if near and not body_contact.isActive:
+                body_contact.isActive = True
+                body_contact.UpdateContacts(self._mbs)
+            elif not near and body_contact.isActive:
+                body_contact.isActive = False
 
     def _body_points(self, axles: list[np.ndarray], rotations: list[np.ndarray]) -> np.ndarray:
         along = self._model.body_spheres

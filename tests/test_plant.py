@@ -210,31 +210,42 @@ def test_bend_stop_holds_when_commanded_beyond_it(flat):
     assert out["incl_front_pitch"] - out["pitch"] == pytest.approx(out["bend_angle"], abs=1e-6)
 
 
-def _scripted_step_climb(step_size):
-    """Open loop: the rear wheels push the front wheels up the edge of a 0.1 m step."""
-    plant = Plant(scenario(friction=0.7, obstacles=[{"type": "step", "x": 1.55, "height": 0.1}],
-                           solver={"step_size": step_size}))
+OBSTACLES = {"step": {"type": "step", "x": 1.55, "height": 0.1},
+             "descent": {"type": "descent", "x": 1.55, "depth": 0.2},
+             "ditch": {"type": "ditch", "x": 1.55, "depth": 0.3, "width": 0.3}}
+
+
+def _scripted_run(obstacle, step_size):
+    """Open loop: the rear wheels push the vehicle 0.9 s over the obstacle, then coast."""
+    plant = Plant(scenario(friction=0.7, obstacles=[OBSTACLES[obstacle]], solver={"step_size": step_size}))
     rear = dict.fromkeys(WHEEL_TORQUES[4:], 25.0)
     trace = []
     for i in range(90):
         plant.set_inputs(rear if i < 70 else dict.fromkeys(WHEEL_TORQUES, 0.0))
         plant.advance(DT)
-        front_axle = plant.geometry()["wheel_centres"][0]
-        trace.append([*front_axle, plant.outputs()["incl_front_pitch"]])
+        out = plant.outputs()
+        trace.append([*plant.geometry()["wheel_centres"][0], out["x"], out["z"], out["incl_front_pitch"]])
     plant.close()
-    return np.array(trace)  # front axle x, z and the front module's pitch
+    return np.array(trace)  # front axle x, z, middle axle x, z, the front module's pitch
 
 
-def test_chosen_step_agrees_with_a_ten_times_finer_step_on_a_step_climb():
+@pytest.mark.parametrize("obstacle", OBSTACLES)
+def test_chosen_step_agrees_with_a_ten_times_finer_step_over_each_obstacle(obstacle):
     chosen = Plant(scenario())._params["solver"]["step_size"]
-    coarse = _scripted_step_climb(chosen)
-    fine = _scripted_step_climb(chosen / 10)
-    assert coarse[-1, 0] > 1.7 and coarse[-1, 1] > 0.29  # the front wheels are up on the step
+    coarse = _scripted_run(obstacle, chosen)
+    fine = _scripted_run(obstacle, chosen / 10)
+    front_z = coarse[:, 1]
+    if obstacle == "step":
+        assert front_z[-1] > 0.29  # the front wheels are up on the step
+    elif obstacle == "descent":
+        assert front_z[-1] < 0.01  # down on the lower level
+    else:
+        assert front_z.min() < 0.16 and front_z[-1] > 0.19  # into the ditch and out again
     # Tolerance: 5 mm in position and 0.01 rad in pitch over the whole run: small against the
-    # 0.1 m obstacle and the controller's thresholds (r/4 = 50 mm), and about what an open-loop
-    # climb amplifies from round-off-level differences at the edge impact.
-    assert np.max(np.abs(coarse[:, :2] - fine[:, :2])) < 0.005
-    assert np.max(np.abs(coarse[:, 2] - fine[:, 2])) < 0.01
+    # obstacles and the controller's thresholds (r/4 = 50 mm); an open-loop run amplifies the
+    # integration error at each impact, and a 10 ms step is 10 to 38 mm off here.
+    assert np.max(np.abs(coarse[:, :4] - fine[:, :4])) < 0.005
+    assert np.max(np.abs(coarse[:, 4] - fine[:, 4])) < 0.01
 
 
 def test_impossible_step_settings_raise_a_clear_error():
