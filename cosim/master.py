@@ -15,6 +15,7 @@ naming the component, the signal and the simulated time, and nothing computed be
 from __future__ import annotations
 
 import argparse
+import atexit
 import ctypes
 import functools
 import io
@@ -436,7 +437,7 @@ def simulate_ssp(ssp_dir: str | Path, stop_time: float | None = None, step_size:
                                "wall_time": 0.0, "real_time_factor": None, "outcome": "fault", "reason": "",
                                "components": {}}
     slaves: dict[str, _Slave] = {}
-    unzip_root = Path(tempfile.mkdtemp(prefix="cosim-fmus-"))
+    unzip_root = Path(tempfile.mkdtemp(prefix="run-", dir=_unzip_area()))
     writer = None
     try:
         try:
@@ -495,7 +496,6 @@ def simulate_ssp(ssp_dir: str | Path, stop_time: float | None = None, step_size:
             writer.close()
         for slave in slaves.values():
             slave.close()
-        shutil.rmtree(unzip_root, ignore_errors=True)
         summary["wall_time"] = time.perf_counter() - wall_start
         if summary["wall_time"] > 0:
             summary["real_time_factor"] = (summary["sim_time"] - summary["start_time"]) / summary["wall_time"]
@@ -524,6 +524,16 @@ def _gauss_seidel_step(sequence: list[tuple[_Slave, list[_Route]]], sim_time: fl
         slave.write_inputs(sim_time)
         slave.step(sim_time, step_size)
         slave.read_outputs(next_time)
+
+
+@functools.cache
+def _unzip_area() -> Path:
+    """Where this process extracts FMUs, removed when it exits: not sooner, because pythonfmu FMUs
+    import their bundled Python packages from there, and the interpreter may import more of them
+    (a submodule not loaded yet) after the run that extracted them has ended."""
+    area = Path(tempfile.mkdtemp(prefix="cosim-fmus-"))
+    atexit.register(shutil.rmtree, area, ignore_errors=True)
+    return area
 
 
 def _experiment(system: SystemStructure, stop_time: float | None,
