@@ -12,9 +12,9 @@ from fmpy.validation import validate_fmu
 from pythonfmu import FmuBuilder
 
 from cosim.master import simulate_ssp
-from cosim.ssp import ComponentSpec, write_ssp
 from cosim.trajectory import read_trajectory
 from fmu.build import PROJECT_FMUS, build_fmu, build_fmus
+from fmu.project_ssp import write_project_ssp
 from fmus.catalog import PORTS, SOURCES, build_test_fmus
 from interface.config import REPO_ROOT
 from interface.signals import (COMMANDS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS,
@@ -109,11 +109,7 @@ def test_controller_fmu_runs_alone_in_fmpy_and_stays_nominal_on_flat_readings(pr
 
 
 def plant_controller_ssp(project_fmus, ssp_dir, plant="Plant", controller="Controller"):
-    parameters = {"scenario": str(FLAT)}
-    return write_ssp(ssp_dir, [
-        ComponentSpec("plant", project_fmus[plant], PLANT_INPUTS, PLANT_OUTPUTS, parameters),
-        ComponentSpec("controller", project_fmus[controller], CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, parameters),
-    ], step_size=0.01, stop_time=1.0)
+    return write_project_ssp(ssp_dir, FLAT, plant, controller, fmu_dir=project_fmus.out_dir, stop_time=1.0)
 
 
 def test_plant_and_controller_fmus_drive_under_the_master(project_fmus, tmp_path):
