@@ -70,22 +70,14 @@ def load_settings(vehicle_params: Mapping[str, Mapping[str, Any]], speed: float,
     """The settings of `path` with `overrides` (a scenario's [controller] table) applied, scaled to
     `vehicle_params` (the tables of interface.vehicle.load_vehicle). Bad input raises ConfigError."""
     raw = load_toml(path)
-    _check_numbers(raw, path)
-    merged = merge_overrides(raw, overrides or {}, overrides_source) if overrides else raw
+    if Path(path) != DEFAULT_SETTINGS:   # another settings file must hold exactly the default's keys
+        _check_keys(raw, load_toml(DEFAULT_SETTINGS), path)
+    _validate(raw, path)
+    merged = raw
+    if overrides:  # the file is sound, so what fails now is the override's fault
+        merged = merge_overrides(raw, overrides, overrides_source)
+        _validate(merged, overrides_source)
     source = overrides_source if overrides else path
-    _check_numbers(merged, source)
-    check_range(merged["period"], 1e-4, 0.1, source, "period")
-    check_range(merged["confirm_samples"], 1, 100, source, "confirm_samples")
-    check_range(merged["stage_timeout"], 0.1, 3600.0, source, "stage_timeout")
-    for name in ("wheel", "bend", "extension"):
-        for key in ("kp", "ki", "kd"):
-            check_range(merged["pid"][name][key], 0.0, None, source, f"pid.{name}.{key}")
-    check_range(merged["thresholds"]["stop_height"], 0.0, None, source, "thresholds.stop_height")
-    check_range(merged["descent"]["bend_gain_drop"], 0.0, 1.0, source, "descent.bend_gain_drop")
-    for key, value in merged["speeds"].items():
-        check_range(value, 1e-6, None, source, f"speeds.{key}")
-    if not isinstance(merged["confirm_samples"], int):
-        raise ConfigError(source, "confirm_samples", "expected an integer")
 
     vehicle = _vehicle(vehicle_params)
     r = vehicle.wheel_radius
@@ -97,6 +89,22 @@ def load_settings(vehicle_params: Mapping[str, Mapping[str, Any]], speed: float,
         descent=_scaled(merged["descent"], r), ditch=_scaled(merged["ditch"], r),
         wheel_gains=Gains(**merged["pid"]["wheel"]), bend_gains=Gains(**merged["pid"]["bend"]),
         extension_gains=Gains(**merged["pid"]["extension"]), source=str(source))
+
+
+def _validate(table: Mapping[str, Any], source: str | Path) -> None:
+    _check_numbers(table, source)
+    check_range(table["period"], 1e-4, 0.1, source, "period")
+    check_range(table["confirm_samples"], 1, 100, source, "confirm_samples")
+    if not isinstance(table["confirm_samples"], int):
+        raise ConfigError(source, "confirm_samples", "expected an integer")
+    check_range(table["stage_timeout"], 0.1, 3600.0, source, "stage_timeout")
+    for name in ("wheel", "bend", "extension"):
+        for key in ("kp", "ki", "kd"):
+            check_range(table["pid"][name][key], 0.0, None, source, f"pid.{name}.{key}")
+    check_range(table["thresholds"]["stop_height"], 0.0, None, source, "thresholds.stop_height")
+    check_range(table["descent"]["bend_gain_drop"], 0.0, 1.0, source, "descent.bend_gain_drop")
+    for key, value in table["speeds"].items():
+        check_range(value, 1e-6, None, source, f"speeds.{key}")
 
 
 def _vehicle(params: Mapping[str, Mapping[str, Any]]) -> Vehicle:
@@ -121,6 +129,19 @@ def _scaled(table: Mapping[str, float], r: float) -> dict[str, float]:
         else:
             out[key] = value
     return out
+
+
+def _check_keys(table: Mapping[str, Any], template: Mapping[str, Any], source: str | Path, prefix: str = "") -> None:
+    for key in template:
+        if key not in table:
+            raise ConfigError(source, prefix + key, "missing required key")
+        if isinstance(template[key], Mapping):
+            if not isinstance(table[key], Mapping):
+                raise ConfigError(source, prefix + key, "expected a table")
+            _check_keys(table[key], template[key], source, prefix + key + ".")
+    for key in table:
+        if key not in template:
+            raise ConfigError(source, prefix + key, f"unknown key (known here: {', '.join(sorted(template))})")
 
 
 def _check_numbers(table: Mapping[str, Any], source: str | Path, prefix: str = "") -> None:

@@ -158,6 +158,16 @@ def test_broken_settings_files(tmp_path):
     with pytest.raises(ConfigError) as error:
         load_settings(PARAMS, 0.3, path=wrong)
     assert error.value.key == "speeds.creep" and error.value.source == str(wrong)
+    missing = tmp_path / "missing_key.toml"
+    missing.write_text(DEFAULT_SETTINGS.read_text().replace("stage_timeout = 30.0", ""))
+    with pytest.raises(ConfigError) as error:
+        load_settings(PARAMS, 0.3, path=missing)
+    assert error.value.key == "stage_timeout" and "missing" in str(error.value)
+    extra = tmp_path / "extra_key.toml"
+    extra.write_text(DEFAULT_SETTINGS.read_text().replace("[climb]", "[climb]\nclimb_faster = 1.0"))
+    with pytest.raises(ConfigError) as error:
+        load_settings(PARAMS, 0.3, path=extra)
+    assert error.value.key == "climb.climb_faster"
 
 
 # -- the baseline -----------------------------------------------------------------------------
