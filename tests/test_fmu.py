@@ -3,6 +3,8 @@ interface exactly, each FMU alone in fmpy, and plant with controller under the m
 from __future__ import annotations
 
 import shutil
+import subprocess
+import sys
 import zipfile
 
 import fmpy
@@ -158,3 +160,30 @@ def test_gauss_seidel_through_the_fmus_equals_the_in_process_loop(project_fmus, 
     through_fmus = np.column_stack([rows[f"plant.{s.name}"] for s in PLANT_OUTPUTS])
     np.testing.assert_array_equal(through_fmus, direct[:, 1:])
     assert rows["plant.x"][-1] > rows["plant.x"][0] + 0.01  # and something happened: it drove
+
+
+HIDE_REPOSITORY_AND_RUN = """
+import sys
+sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
+sys.path[:] = [p for p in sys.path if not p.startswith(sys.argv[1]) or "site-packages" in p]
+try:
+    import interface
+    raise SystemExit("the repository is still importable")
+except ImportError:
+    pass
+import fmpy
+result = fmpy.simulate_fmu(sys.argv[2], stop_time=0.1, step_size=0.01, output_interval=0.01,
+                           start_values={"scenario": sys.argv[3]}, output=[sys.argv[4]])
+print(result[-1][sys.argv[4]], sys.modules["interface"].__file__)
+"""
+
+
+@pytest.mark.parametrize("name, output", [("Plant", "z"), ("Controller", "mode")])
+def test_fmus_run_where_the_repository_cannot_be_imported(project_fmus, tmp_path, name, output):
+    """The project packages travel in the FMU: with the repository hidden, they load from there."""
+    result = subprocess.run([sys.executable, "-c", HIDE_REPOSITORY_AND_RUN, str(REPO_ROOT), str(project_fmus[name]),
+                             str(FLAT), output], capture_output=True, text=True, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    value, interface_file = result.stdout.split()
+    assert np.isfinite(float(value))
+    assert "/resources/interface/" in interface_file and not interface_file.startswith(str(REPO_ROOT))
