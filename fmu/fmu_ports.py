@@ -3,7 +3,6 @@ values held in dicts that the wrapped plant or controller reads and fills.
 
 Bundled at the top of every project FMU's resources (hence the distinct module name).
 """
-import sys
 from pathlib import Path
 
 from pythonfmu import Fmi2Causality, Fmi2Variability, Integer, Real, String
