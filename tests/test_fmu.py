@@ -187,3 +187,27 @@ def test_fmus_run_where_the_repository_cannot_be_imported(project_fmus, tmp_path
     value, interface_file = result.stdout.split()
     assert np.isfinite(float(value))
     assert "/resources/interface/" in interface_file and not interface_file.startswith(str(REPO_ROOT))
+
+
+REPEATED_INSTANCES = """
+import gc, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+model = read_model_description(sys.argv[1])
+for i in range(6):
+    fmu = FMU2Slave(guid=model.guid, unzipDirectory=extract(sys.argv[1]),
+                    modelIdentifier=model.coSimulation.modelIdentifier, instanceName=f"i{i}")
+    fmu.instantiate()
+    fmu.fmi2FreeInstance(fmu.component)
+    gc.collect()
+print("ok")
+"""
+
+
+@pytest.mark.parametrize("name", ["PlantFine", "BaselineController"])
+def test_many_instances_in_one_process_survive(project_fmus, name):
+    """pythonfmu 0.7.0 drops a reference to the slave module's namespace per instance; without
+    fmu_ports.hold_namespace the second instance of these crashed the process."""
+    result = subprocess.run([sys.executable, "-c", REPEATED_INSTANCES, str(project_fmus[name])],
+                            capture_output=True, text=True)
+    assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr[-2000:]
