@@ -39,24 +39,30 @@ def make_plant(step_size: float) -> Plant:
     return plant
 
 
-def stepped(step_size: float) -> tuple[float, float, float, int]:
-    """Wall time, simulated time, final x and the number of explicitly rescued steps."""
+def stepped(step_size: float) -> tuple[float, float, float, int, int]:
+    """Wall time, simulated time, final x, the number of explicitly rescued exchange steps and
+    of exchange steps with the body contact switched on."""
     plant = make_plant(step_size)
+    body_steps = 0
+    walls = []
     start = time.perf_counter()
     for _ in range(round(SIM_TIME / EXCHANGE_STEP)):
         plant.set_inputs({})
         plant.advance(EXCHANGE_STEP)
         plant.outputs()
-    wall = time.perf_counter() - start
-    result = (wall, plant.time, plant.outputs()["x"], plant.rescued_steps)
+        body_steps += plant._model.contacts[1].isActive
+        walls.append(time.perf_counter() - start)
+    result = (walls[-1], plant.time, plant.outputs()["x"], plant.rescued_steps, body_steps, walls)
     plant.close()
     return result
 
 
-def uninterrupted(step_size: float) -> tuple[float, float, float, int]:
+def uninterrupted(step_size: float) -> tuple[float, float, float, int, int]:
     """The same for one SolveSystem call; it stops where a Newton iteration fails for good
-    (the stepped plant rescues those steps), so it reports how far it got."""
+    (the stepped plant rescues those steps), so it reports how far it got. The body contact
+    stays as the plant's gate sets it at the start: off, as the stepped run shows it may."""
     plant = make_plant(step_size)
+    plant._gate_body_contact(EXCHANGE_STEP)
     settings = plant._settings
     settings.timeIntegration.endTime = SIM_TIME
     settings.timeIntegration.numberOfSteps = round(SIM_TIME / step_size)
@@ -69,7 +75,7 @@ def uninterrupted(step_size: float) -> tuple[float, float, float, int]:
     x = float(plant._mbs.systemData.GetODE2Coordinates()[0])
     reached = solver.it.currentTime
     plant.close()
-    return wall, reached, x, 0
+    return wall, reached, x, 0, 0, []
 
 
 def main() -> None:
@@ -78,18 +84,23 @@ def main() -> None:
     parser.add_argument("--step-sizes", default="0.0025,0.01")
     args = parser.parse_args()
     print(f"plant benchmark: {SIM_TIME:.0f} s over a 0.1 m step, GeneralizedAlpha, medians of {args.repeats}")
-    print("RTF = simulated s per wall s; 'reached' = simulated time at the end; cost per simulated s "
-          "compares the two where the solve stopped early")
-    print(f"{'step [s]':>9} {'RTF 10 ms':>10} {'RTF solve':>10} {'overhead':>9} "
-          f"{'reached':>8} {'reached':>8} {'x 10 ms':>8} {'x solve':>8} {'rescued':>8}")
+    print("RTF = simulated s per wall s over the whole run; 'same span' = RTF of the 10 ms stepping "
+          "over the span the uninterrupted solve reached (it stops where Newton fails for good), "
+          "and the overhead compares those two")
+    print(f"{'step [s]':>9} {'RTF 10 ms':>10} {'same span':>10} {'RTF solve':>10} {'overhead':>9} "
+          f"{'reached':>8} {'reached':>8} {'x 10 ms':>8} {'x solve':>8} {'rescued':>8} {'body on':>8}")
     for step_size in (float(s) for s in args.step_sizes.split(",")):
         chunked = [stepped(step_size) for _ in range(args.repeats)]
         whole = [uninterrupted(step_size) for _ in range(args.repeats)]
         rtf_chunked = statistics.median(r[1] / r[0] for r in chunked)
         rtf_whole = statistics.median(r[1] / r[0] for r in whole)
-        print(f"{step_size:>9.4f} {rtf_chunked:>10.2f} {rtf_whole:>10.2f} {rtf_whole / rtf_chunked - 1:>+9.0%} "
+        span = min(r[1] for r in whole)
+        index = max(0, min(round(span / EXCHANGE_STEP), len(chunked[0][5])) - 1)
+        rtf_span = statistics.median((index + 1) * EXCHANGE_STEP / r[5][index] for r in chunked)
+        print(f"{step_size:>9.4f} {rtf_chunked:>10.2f} {rtf_span:>10.2f} {rtf_whole:>10.2f} "
+              f"{rtf_whole / rtf_span - 1:>+9.0%} "
               f"{chunked[0][1]:>8.2f} {whole[0][1]:>8.2f} {chunked[0][2]:>8.3f} {whole[0][2]:>8.3f} "
-              f"{chunked[0][3]:>8d}")
+              f"{chunked[0][3]:>8d} {chunked[0][4]:>8d}")
 
 
 if __name__ == "__main__":

@@ -106,8 +106,11 @@ class Plant:
             index = COMMAND_NAMES.index(name) if name in COMMAND_NAMES else None
             if index is None:
                 raise KeyError(f"unknown plant input {name!r} (expected one of {', '.join(COMMAND_NAMES)})")
+            value = float(value)
+            if not math.isfinite(value):
+                raise ValueError(f"plant input {name!r} must be finite, got {value!r}")
             limit = self._model.drive_limits[index]
-            self._commands[index] = min(max(float(value), -limit), limit)
+            self._commands[index] = min(max(value, -limit), limit)
 
     def advance(self, dt: float) -> None:
         steps = round(dt / self._step)
@@ -163,7 +166,7 @@ class Plant:
         settings = exu.SimulationSettings()
         settings.SetDictionary(self._settings.GetDictionary())
         ti = settings.timeIntegration
-        ti.explicitIntegration.dynamicSolverType = exu.DynamicSolverType.ExplicitMidpoint
+        ti.solverType = exu.DynamicSolverType.ExplicitMidpoint
         ti.startTime, ti.endTime = start_time, end_time
         ti.numberOfSteps = max(1, round((end_time - start_time) / self._solver_params["rescue_step_size"]))
         rescue = exu.MainSolverExplicit()
@@ -212,7 +215,7 @@ class Plant:
         ti.generalizedAlpha.spectralRadius = p["spectral_radius"]
         ti.generalizedAlpha.computeInitialAccelerations = True
         if p["integrator"] != "GeneralizedAlpha":
-            ti.explicitIntegration.dynamicSolverType = getattr(exu.DynamicSolverType, p["integrator"])
+            ti.solverType = getattr(exu.DynamicSolverType, p["integrator"])
         return settings
 
     def _start_solver(self, start_time: float, first_end: float) -> None:

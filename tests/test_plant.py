@@ -57,6 +57,8 @@ def test_outputs_every_signal_and_rejects_unknown_inputs(flat):
     assert all(isinstance(v, float) and math.isfinite(v) for v in out.values())
     with pytest.raises(KeyError):
         flat.set_inputs({"wheel_torque_7": 1.0})
+    with pytest.raises(ValueError):
+        flat.set_inputs({WHEEL_TORQUES[0]: float("nan")})
     geometry = flat.geometry()
     assert geometry["wheel_centres"].shape == (6, 2)
     assert [m.shape for m in geometry["modules"]] == [(4, 2)] * 3
@@ -103,6 +105,9 @@ def test_held_wheels_stay_on_10_deg_and_slide_on_20_deg_at_friction_0_3():
     standing.close()
     # regularised Coulomb friction creeps at zone * tan(a) / mu at most, and does not speed up
     creep_limit = zone * math.tan(math.radians(10.0)) / friction
+    # facing uphill: nose up, as the inclinometers and the ground truth say
+    for pitch in (end["pitch"], end["incl_front_pitch"], end["incl_rear_pitch"]):
+        assert pitch == pytest.approx(math.radians(10.0), abs=2e-3)
     # (2 %: the held wheels themselves creep through the finite holding damping)
     assert 0.0 <= _downhill(middle, end) < creep_limit * 1.02
     assert _downhill(middle, end) <= _downhill(start, middle) + 1e-4
@@ -274,3 +279,39 @@ def test_module_bodies_touch_the_terrain():
     assert out["x_front"] == pytest.approx(expected, abs=0.01)
     assert out["x_front"] < wheel_at_edge - 0.02
     assert abs(out["x_front"] - before["x_front"]) < 0.01  # held there (it rocks a little)
+
+
+def test_sensor_noise_and_dropout_follow_the_seed():
+    noisy = {"range_noise_std": 0.01, "range_dropout": 0.3, "inclinometer_noise_std": 0.001, "seed": 7}
+
+    def readings(sensors):
+        data = {"name": "noise", "end_time": 1.0, "goal_x": 3.0, "terrain": {"friction": 0.5, "obstacles": []},
+                "sensors": sensors}
+        plant = Plant(scenario_from_dict(data))
+        rows = [list(run(plant, DT).values()) for _ in range(30)]
+        plant.close()
+        return np.array(rows)
+
+    clean = readings({})
+    first, again = readings(noisy), readings(noisy)
+    np.testing.assert_array_equal(first, again)  # reproducible from the seed
+    names = [s.name for s in PLANT_OUTPUTS]
+    ranges = first[:, [names.index(n) for n in ("range_1", "range_2", "range_3")]]
+    clean_ranges = clean[:, [names.index(n) for n in ("range_1", "range_2", "range_3")]]
+    dropped = ranges == 4.0
+    assert 0.1 < dropped.mean() < 0.5  # about 30 % of the readings lost
+    deviation = (ranges - clean_ranges)[~dropped]
+    assert 0.005 < deviation.std() < 0.015
+    # ground truth carries no noise
+    assert first[:, names.index("x")] == pytest.approx(clean[:, names.index("x")], abs=1e-9)
+
+
+@pytest.mark.parametrize("integrator, step", [("ExplicitMidpoint", 2e-4), ("RK44", 5e-4)])
+def test_explicit_integrators_carry_the_vehicle_at_rest(integrator, step):
+    plant = Plant(scenario(solver={"integrator": integrator, "step_size": step}))
+    params = plant._params
+    out = run(plant, 0.3)
+    plant.close()
+    weight = total_mass(params["vehicle"]) * params["solver"]["gravity"]
+    assert sum(out[n] for n in NORMAL_FORCES) == pytest.approx(weight, rel=0.01)
+    assert abs(out["z"] - (params["vehicle"]["wheel_radius"] - 0.00118)) < 2e-4
