@@ -315,3 +315,23 @@ def test_explicit_integrators_carry_the_vehicle_at_rest(integrator, step):
     weight = total_mass(params["vehicle"]) * params["solver"]["gravity"]
     assert sum(out[n] for n in NORMAL_FORCES) == pytest.approx(weight, rel=0.01)
     assert abs(out["z"] - (params["vehicle"]["wheel_radius"] - 0.00118)) < 2e-4
+
+
+def test_a_wheel_driven_into_a_step_corner_is_rescued_and_climbs():
+    """Driven hard into a 0.1 m step corner, the implicit Newton iteration fails even at the
+    smallest step; that exchange step is integrated explicitly and the run goes on smoothly."""
+    from plant import model as plant_model  # the tree's built-in wheel speed law drives here
+    plant = Plant(scenario(friction=0.7, obstacles=[{"type": "step", "x": 1.9, "height": 0.1}]))
+    wheels = list(plant_model.WHEELS)
+    gains = np.asarray(plant._mbs.GetObjectParameter(plant._model.tree, "jointDControlVector"), dtype=float)
+    targets = np.zeros_like(gains)
+    gains[wheels], targets[wheels] = 20.0, 1.5
+    plant._mbs.SetObjectParameter(plant._model.tree, "jointDControlVector", gains)
+    plant._mbs.SetObjectParameter(plant._model.tree, "jointVelocityOffsetVector", targets)
+    xs = [run(plant, DT)["x"] for _ in range(350)]
+    front = plant.geometry()["wheel_centres"][0]
+    rescued = plant.rescued_steps
+    plant.close()
+    assert rescued >= 1  # if Newton stops failing here, this test needs a harder corner
+    assert np.max(np.abs(np.diff(xs))) < 0.01  # no jump where the rescue took over
+    assert front[0] > 1.95 and front[1] > 0.29  # the front wheels went up onto the step
