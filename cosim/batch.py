@@ -557,7 +557,8 @@ def plot_batch(out: Path, records: Sequence[Mapping[str, Any]], sweep: Sweep, sw
         # One panel per obstacle type when they differ: their sizes are not on one scale.
         types = [str(r.get("obstacle_type") or "") for r in records]
         panels = list(dict.fromkeys(types))
-        fig, axes = plt.subplots(1, len(panels), figsize=(4.5 * len(panels) + 1, 4.5), squeeze=False)
+        fig, axes = plt.subplots(1, len(panels), figsize=(4.5 * len(panels) + 1, 4.5), squeeze=False, sharey=True,
+                                 constrained_layout=True)
         xs, ys = _column(records, keys[0]), _column(records, keys[1])
         outcomes = [r["outcome"] or FAULT for r in records]
         for ax, panel in zip(axes[0], panels):
@@ -566,9 +567,10 @@ def plot_batch(out: Path, records: Sequence[Mapping[str, Any]], sweep: Sweep, sw
                 if chosen.any():
                     ax.scatter(xs[chosen], ys[chosen], s=80, label=f"{outcome} ({chosen.sum()})",
                                color=OUTCOME_COLOURS.get(outcome, "tab:purple"), edgecolors="k", alpha=0.8)
-            ax.set(xlabel=keys[0], ylabel=keys[1], title=panel or None)
+            ax.set(xlabel=keys[0], title=panel or None)
             ax.legend(fontsize=8)
             ax.grid(alpha=0.3)
+        axes[0][0].set_ylabel(keys[1])
         fig.suptitle(f"{sweep.name}: outcome of {len(records)} runs")
         written.append(out / "success_map.png")
         fig.savefig(written[-1], dpi=100, bbox_inches="tight")
