@@ -26,15 +26,16 @@ DEFAULT_OUT_DIR = FMU_SOURCES / "build"
 DIGEST_SUFFIX = ".sources"
 
 # Project packages and data bundled into the FMU resources, so that an FMU runs anywhere the pinned
-# packages are installed.
-PLANT_PROJECT = ("fmu/fmu_ports.py", "interface", "plant", "vehicles")
-CONTROLLER_PROJECT = ("fmu/fmu_ports.py", "interface", "controller", "controllers", "vehicles")
-# name of the FMU -> (wrapper script, project files it needs besides the script)
+# packages are installed. Every FMU carries all of them: FMUs in one process share the first copy
+# of a package that any of them imported, and interface.config finds the data files (vehicles/,
+# controllers/) beside that copy, whichever FMU it came from.
+PROJECT_FILES = ("fmu/fmu_ports.py", "interface", "plant", "controller", "controllers", "vehicles")
+# name of the FMU -> (wrapper script, other scripts it imports)
 PROJECT_FMUS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "Plant": ("plant_fmu.py", PLANT_PROJECT),
-    "PlantFine": ("plant_fine_fmu.py", PLANT_PROJECT + ("fmu/plant_fmu.py",)),
-    "Controller": ("controller_fmu.py", CONTROLLER_PROJECT),
-    "BaselineController": ("baseline_fmu.py", CONTROLLER_PROJECT + ("fmu/controller_fmu.py",)),
+    "Plant": ("plant_fmu.py", ()),
+    "PlantFine": ("plant_fine_fmu.py", ("fmu/plant_fmu.py",)),
+    "Controller": ("controller_fmu.py", ()),
+    "BaselineController": ("baseline_fmu.py", ("fmu/controller_fmu.py",)),
 }
 
 
@@ -49,9 +50,9 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT_DIR, names: Iterable[str] | Non
     for name in names or PROJECT_FMUS:
         if name not in PROJECT_FMUS:
             raise FmuBuildError(f"unknown FMU {name!r} (known: {', '.join(PROJECT_FMUS)})")
-        script, project = PROJECT_FMUS[name]
+        script, scripts = PROJECT_FMUS[name]
         built[name] = build_fmu(FMU_SOURCES / script, out_dir / f"{name}.fmu",
-                                [REPO_ROOT / p for p in project])
+                                [REPO_ROOT / p for p in PROJECT_FILES + scripts])
     return built
 
 

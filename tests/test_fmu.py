@@ -2,6 +2,7 @@
 interface exactly, each FMU alone in fmpy, and plant with controller under the master."""
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -211,3 +212,16 @@ def test_many_instances_in_one_process_survive(project_fmus, name):
     result = subprocess.run([sys.executable, "-c", REPEATED_INSTANCES, str(project_fmus[name])],
                             capture_output=True, text=True)
     assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr[-2000:]
+
+
+def test_the_project_ssp_runs_from_the_command_line_in_a_fresh_process(project_fmus, tmp_path):
+    """There the FMUs import the project packages from their own resources, first come first
+    served: each FMU must carry what any of them may look up through the shared `interface`."""
+    ssp = plant_controller_ssp(project_fmus, tmp_path / "ssp")
+    code = ("import argparse, sys; from cosim.master import add_simulate_command;"
+            "p = argparse.ArgumentParser(); add_simulate_command(p.add_subparsers());"
+            "a = p.parse_args(sys.argv[1:]); raise SystemExit(a.handler(a))")
+    result = subprocess.run([sys.executable, "-c", code, "simulate", str(ssp), "--stop-time", "0.2",
+                             "--out", str(tmp_path / "run")], capture_output=True, text=True, cwd=REPO_ROOT)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert json.loads(result.stdout)["outcome"] == "completed"
