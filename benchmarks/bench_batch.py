@@ -47,8 +47,7 @@ def main() -> int:
         with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None,
                           silence_logs=40) as cluster, Client(cluster) as client:
             idle = client.run(lambda: psutil.Process().memory_info().rss)
-            parallel_time, parallel = timed_batch(sweep, Path(tmp) / "parallel",
-                                                  scheduler=cluster.scheduler_address)
+            batch_time, parallel = timed_batch(sweep, Path(tmp) / "parallel", scheduler=cluster.scheduler_address)
             busy = client.run(lambda: psutil.Process().memory_info().rss)
         parallel_time = time.perf_counter() - start
     faults = [r for r in serial + parallel if r["outcome"] == FAULT]
@@ -58,7 +57,9 @@ def main() -> int:
         "simulated_s_per_run": round(sim_time / len(serial), 2),
         "serial_wall_s": round(serial_time, 2),
         f"parallel_{args.workers}_workers_wall_s": round(parallel_time, 2),
+        "cluster_startup_and_shutdown_s": round(parallel_time - batch_time, 2),
         "speed_up": round(serial_time / parallel_time, 2),
+        "speed_up_without_cluster_startup": round(serial_time / batch_time, 2),
         "target_met": serial_time / parallel_time >= TARGET_SPEED_UP,
         "run_process_peak_rss_mb_max": max((r["peak_rss_mb"] or 0) for r in parallel),
         "worker_rss_mb_idle": sorted(round(v / 2**20, 1) for v in idle.values()),

@@ -196,7 +196,7 @@ def test_reference_update_then_an_identical_run_passes(tmp_path):
     assert meta["tolerances"]["x"] == {"time": 0.1, "value": 0.01} and meta["coupling"] == "standalone"
     assert meta["command"] == "python -m cosim reference update short"
     assert json.loads((tmp_path / "short.json").read_text()) == meta
-    assert read_trajectory(tmp_path / "short.csv")["time"][-1] == pytest.approx(3.0)
+    assert read_trajectory(tmp_path / "short.csv")["time"][-1] == pytest.approx(8.0)
     run_scenario(REPO_ROOT_SCENARIO, coupling="standalone", out_dir=tmp_path / "again", plots=False)
     comparison = compare_run(tmp_path / "again", tmp_path / "short.csv")
     assert comparison.passed and not comparison.warnings, comparison.report()
