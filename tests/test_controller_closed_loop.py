@@ -1,0 +1,73 @@
+"""The situational controller on the real plant (Exudyn), closed loop at 0.01 s: the capability
+targets. Two short cases run always; the whole table (every obstacle at friction 0.3, 0.5, 0.7)
+is slow."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from controller import Controller, load_settings
+from cosim.outcome import OutcomeMonitor
+from cosim.standalone import simulate_standalone
+from interface.scenario import scenario_from_dict
+
+pytest.importorskip("exudyn")
+
+OBSTACLE_X = 2.0
+
+
+def closed_loop(obstacle: dict, friction: float, end_time: float = 60.0) -> dict:
+    far = obstacle["x"] + obstacle.get("width", 0.0)
+    scenario = scenario_from_dict({"name": "closed_loop", "end_time": end_time, "goal_x": far + 1.5, "speed": 0.3,
+                                   "terrain": {"friction": friction, "obstacles": [obstacle]}}, source="test")
+    settings = load_settings(scenario.params, scenario.speed)
+    ctrl = Controller(settings)
+    monitor = OutcomeMonitor(goal_x=scenario.goal_x, end_time=scenario.end_time)
+    front_max = -math.inf
+
+    def on_row(t, row):
+        nonlocal front_max
+        front_max = max(front_max, row["x_front"])
+        return monitor.update(t, row) is not None
+
+    simulate_standalone(scenario, ctrl, settings.period, on_row)
+    return {"outcome": monitor.outcome, "front_max": front_max, **monitor.summary()}
+
+
+def check(result: dict, expected: str) -> None:
+    assert result["outcome"] == expected, result
+    assert result["max_abs_roll"] < math.radians(5)
+    if expected == "emergency_stop":
+        assert result["front_max"] < OBSTACLE_X  # the front axle never past the edge
+
+
+def test_emergency_stop_before_a_070_step():
+    check(closed_loop({"type": "step", "x": OBSTACLE_X, "height": 0.70}, friction=0.3, end_time=20.0),
+          "emergency_stop")
+
+
+def test_climbs_a_025_step_at_friction_03():
+    check(closed_loop({"type": "step", "x": OBSTACLE_X, "height": 0.25}, friction=0.3), "completed")
+
+
+TARGETS = [
+    ({"type": "step", "height": 0.10}, "completed"),
+    ({"type": "step", "height": 0.40}, "completed"),
+    ({"type": "step", "height": 0.50}, "completed"),
+    ({"type": "descent", "depth": 0.25}, "completed"),
+    ({"type": "descent", "depth": 0.50}, "completed"),
+    ({"type": "ditch", "depth": 0.6, "width": 0.3}, "completed"),
+    ({"type": "ditch", "depth": 0.6, "width": 0.5}, "completed"),
+    ({"type": "ditch", "depth": 0.6, "width": 0.7}, "completed"),
+    ({"type": "ditch", "depth": 0.3, "width": 1.5}, "completed"),
+    ({"type": "descent", "depth": 1.0}, "emergency_stop"),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("friction", [0.3, 0.5, 0.7])
+@pytest.mark.parametrize("obstacle,expected", TARGETS, ids=lambda v: "-".join(f"{x}" for x in v.values())
+                         if isinstance(v, dict) else v)
+def test_capability_targets(obstacle, expected, friction):
+    check(closed_loop({**obstacle, "x": OBSTACLE_X}, friction, end_time=90.0), expected)
