@@ -156,6 +156,9 @@ def _terrain_contact(mbs: exu.MainSystem, ground_marker: exu.MarkerIndex, profil
     contact.sphereSphereContact = True
     # a wheel on a step corner touches the edge of two triangles at one point: count it once
     contact.excludeDuplicatedTrigSphereContactPoints = True
+    # contact damping never pulls a wheel back onto the terrain (Exudyn's explicit solvers
+    # ignore this for sphere-triangle contacts: there the damping does pull)
+    contact.keepContactWhilePenetrating = False
     points, triangles = contact_mesh(profile)
     contact.AddTrianglesRigidBodyBased(rigidBodyMarkerIndex=ground_marker, contactStiffness=solver["contact_stiffness"],
                                        contactDamping=solver["contact_damping"], frictionMaterialIndex=0,
