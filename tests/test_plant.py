@@ -108,6 +108,8 @@ def test_held_wheels_stay_on_10_deg_and_slide_on_20_deg_at_friction_0_3():
     # facing uphill: nose up, as the inclinometers and the ground truth say
     for pitch in (end["pitch"], end["incl_front_pitch"], end["incl_rear_pitch"]):
         assert pitch == pytest.approx(math.radians(10.0), abs=2e-3)
+    weight = total_mass(standing._params["vehicle"]) * g
+    assert sum(end[n] for n in NORMAL_FORCES) == pytest.approx(weight * math.cos(math.radians(10.0)), rel=0.01)
     # (2 %: the held wheels themselves creep through the finite holding damping)
     assert 0.0 <= _downhill(middle, end) < creep_limit * 1.02
     assert _downhill(middle, end) <= _downhill(start, middle) + 1e-4
