@@ -61,6 +61,9 @@ def main() -> int:
         "speed_up": round(serial_time / parallel_time, 2),
         "speed_up_without_cluster_startup": round(serial_time / batch_time, 2),
         "target_met": serial_time / parallel_time >= TARGET_SPEED_UP,
+        # CPU seconds the runs got per second of wall time and worker: below 1, other work took cores.
+        "serial_cpu_per_wall": round(sum(r["cpu_time"] for r in serial) / serial_time, 2),
+        "parallel_cpu_per_wall_and_worker": round(sum(r["cpu_time"] for r in parallel) / batch_time / args.workers, 2),
         "run_process_peak_rss_mb_max": max((r["peak_rss_mb"] or 0) for r in parallel),
         "worker_rss_mb_idle": sorted(round(v / 2**20, 1) for v in idle.values()),
         "worker_rss_mb_after": sorted(round(v / 2**20, 1) for v in busy.values()),

@@ -54,7 +54,7 @@ DEFAULT_WALL_LIMIT = 900.0
 JOB_FILE, RESULT_FILE, RECORD_FILE, STDERR_FILE = "batch_job.json", "batch_result.json", "batch.json", "batch_stderr.txt"
 # The columns of summary.csv after the run id and the swept values.
 RESULT_COLUMNS = ("outcome", "sim_time", "wall_time", "final_x", "max_abs_pitch",
-                  "crossing_time", "obstacle_type", "obstacle_size", "peak_rss_mb", "error")
+                  "crossing_time", "obstacle_type", "obstacle_size", "cpu_time", "peak_rss_mb", "error")
 PR_SET_PDEATHSIG = 1  # prctl option (linux/prctl.h)
 # Runs whose outcome is this did not produce a result (crashed, hung, bad code): redone on resume.
 FAULT = "fault"
@@ -301,9 +301,10 @@ def execute_run(job: Mapping[str, Any]) -> dict[str, Any]:
     with (out / STDERR_FILE).open("w") as stderr:
         child = subprocess.Popen([sys.executable, "-m", "cosim.batch", str(out / JOB_FILE)], stdout=subprocess.DEVNULL,
                                  stderr=stderr, cwd=REPO_ROOT, start_new_session=True)
-        status, peak_kb = _wait(child, job["wall_limit"])
+        status, usage = _wait(child, job["wall_limit"])
     record["wall_time"] = time.perf_counter() - start
-    record["peak_rss_mb"] = round(peak_kb / 1024, 1) if peak_kb else None
+    record["cpu_time"] = round(usage.ru_utime + usage.ru_stime, 3)
+    record["peak_rss_mb"] = round(usage.ru_maxrss / 1024, 1)  # Linux reports kB
     result_path = out / RESULT_FILE
     result = json.loads(result_path.read_text()) if status != "timeout" and result_path.is_file() else {}
     if status == "timeout":
@@ -336,9 +337,9 @@ def _die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
-def _wait(child: subprocess.Popen, wall_limit: float) -> tuple[str, int]:
+def _wait(child: subprocess.Popen, wall_limit: float) -> tuple[str, Any]:
     """Wait for `child` at most `wall_limit` s; kill its process group past that.
-    Returns ("exit code N" | "signal NAME" | "timeout", peak resident memory in kB)."""
+    Returns ("exit code N" | "signal NAME" | "timeout", the child's resource usage)."""
     deadline = time.monotonic() + wall_limit
     while True:
         pid, status, usage = os.wait4(child.pid, os.WNOHANG)
@@ -346,12 +347,12 @@ def _wait(child: subprocess.Popen, wall_limit: float) -> tuple[str, int]:
             child.returncode = os.waitstatus_to_exitcode(status)
             code = child.returncode
             text = f"signal {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
-            return text, usage.ru_maxrss
+            return text, usage
         if time.monotonic() > deadline:
             os.killpg(child.pid, signal.SIGKILL)  # the run's own session: its process and any it started
             _, _, usage = os.wait4(child.pid, 0)
             child.returncode = -signal.SIGKILL
-            return "timeout", usage.ru_maxrss
+            return "timeout", usage
         time.sleep(0.05)
 
 
