@@ -97,7 +97,7 @@ def floor(fmu_path: Path, unzip_root: Path, n_steps: int) -> float:
     elapsed = time.perf_counter() - start
     for slave in slaves:
         slave.terminate()
-        slave.freeInstance()
+        slave.fmi2FreeInstance(slave.component)  # the library stays loaded, as in cosim.master
     return elapsed / n_steps
 
 
