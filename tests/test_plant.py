@@ -337,3 +337,21 @@ def test_a_wheel_driven_into_a_step_corner_is_rescued_and_climbs():
     assert rescued >= 1  # if Newton stops failing here, this test needs a harder corner
     assert np.max(np.abs(np.diff(xs))) < 0.01  # no jump where the rescue took over
     assert front[0] > 1.95 and front[1] > 0.29  # the front wheels went up onto the step
+
+
+def test_kinematics_of_the_outputs_match_exudyns_own(flat):
+    """The numpy kinematics behind the sensors and the drawing against Exudyn's markers, in a
+    bent, extended, pitched configuration."""
+    run(flat, 0.6, {TORQUE_BEND: 200.0, FORCE_EXT_FRONT: 800.0, FORCE_EXT_REAR: 800.0})
+    out = flat.outputs()
+    assert out["bend_angle"] > 0.3 and out["ext_front"] > 0.05 and out["ext_rear"] > 0.05
+    wheel_contact = flat._model.contacts[0]
+    exudyn_centres = np.array([wheel_contact.GetSphereMarkerBased(i)["position"] for i in flat._model.wheel_spheres])
+    np.testing.assert_allclose(flat.geometry()["wheel_centres"], exudyn_centres[:, [0, 2]], atol=1e-6)
+    # the drawn front module outline lies along the front axle's direction from the middle axle
+    centres = flat.geometry()["wheel_centres"]
+    axis = flat.geometry()["modules"][0][1] - flat.geometry()["modules"][0][0]
+    arm = centres[0] - centres[2]
+    assert abs(axis[0] * arm[1] - axis[1] * arm[0]) < 1e-9
+    assert np.hypot(*arm) == pytest.approx(0.6 + out["ext_front"], abs=1e-9)
+    assert centres[2, 0] - centres[4, 0] == pytest.approx((0.6 + out["ext_rear"]) * math.cos(out["pitch"]), abs=1e-9)
