@@ -147,10 +147,10 @@ def _roughen(profile: np.ndarray, rng: np.random.Generator, amplitude: float, sp
     return np.round(np.array(points), 4)
 
 
-def course_scenario_text(scenario: Mapping[str, Any], course: Course) -> str:
-    """A scenario TOML file for `scenario` (a course applied), headed by what was drawn."""
-    header = [f"# Random course, seed {course.seed}: `python -m cosim course --seed {course.seed}` "
-              f"with the same settings draws it again."]
+def course_scenario_text(scenario: Mapping[str, Any], course: Course, command: str) -> str:
+    """A scenario TOML file for `scenario` (a course applied), headed by what was drawn and
+    the `command` that draws it again."""
+    header = [f"# Random course, seed {course.seed}; drawn again by: {command}"]
     for kind, obstacle in zip(course.kinds, course.obstacles):
         sizes = ", ".join(f"{k} {v} m" for k, v in obstacle.items() if k not in ("type", "x"))
         header.append(f"#   {kind} at x = {obstacle['x']} m: {sizes}")
@@ -176,6 +176,12 @@ def add_course_command(subparsers: argparse._SubParsersAction) -> argparse.Argum
     return parser
 
 
+def _shown(path: str) -> str:
+    """A path as a command in the repository would give it."""
+    resolved = Path(path).resolve()
+    return str(resolved.relative_to(REPO_ROOT)) if resolved.is_relative_to(REPO_ROOT) else path
+
+
 def course_command(args: argparse.Namespace) -> int:
     overrides: dict[str, Any] = {}
     if args.obstacles is not None:
@@ -191,6 +197,11 @@ def course_command(args: argparse.Namespace) -> int:
     scenario_from_dict(scenario, source=args.out)  # the file must load as a scenario
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(course_scenario_text(scenario, course))
-    print(f"wrote {out}: {len(course.obstacles)} obstacles, goal at x = {course.goal_x} m")
+    command = " ".join(["python -m cosim course", f"--seed {args.seed}", f"--settings {_shown(args.settings)}",
+                        *([f"--obstacles {args.obstacles}"] if args.obstacles is not None else []),
+                        *([f"--roughness {args.roughness}"] if args.roughness is not None else []),
+                        f"--friction {args.friction}", f"--speed {args.speed}", f"--out {args.out}"])
+    out.write_text(course_scenario_text(scenario, course, command))
+    count = len(course.obstacles)
+    print(f"wrote {out}: {count} obstacle{'' if count == 1 else 's'}, goal at x = {course.goal_x} m")
     return 0

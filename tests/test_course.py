@@ -105,7 +105,8 @@ def test_command_writes_a_scenario_file_of_the_seed(tmp_path):
     course = generate_course(9, load_course_settings(overrides={"obstacle_count": 6}))
     assert scenario.obstacles == course.obstacles
     assert scenario.friction == 0.4 and scenario.name == "course-9"
-    assert out.read_text().startswith("# Random course, seed 9")
+    assert out.read_text().startswith("# Random course, seed 9; drawn again by: python -m cosim course --seed 9")
+    assert "--obstacles 6" in out.read_text().splitlines()[0]
 
 
 @pytest.mark.parametrize("overrides, key", [
