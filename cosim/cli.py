@@ -8,6 +8,7 @@ from collections.abc import Sequence
 
 from interface.config import ConfigError
 
+from .master import CosimError, add_simulate_command, parse_fmu_overrides
 from .run import CONTROLLERS, SUCCESS, run_scenario
 
 # Exit codes: the run reached its expected end; it did not (timeout, tipped over); it faulted or
@@ -25,20 +26,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     run.add_argument("--out", help="output folder (default results/runs/<name>-<timestamp>/)")
     run.add_argument("--controller", choices=CONTROLLERS, default="situational")
     run.add_argument("--no-plots", action="store_true", help="skip the filmstrip and the signal plot")
+    run.add_argument("--fmu", action="append", default=[], metavar="NAME=PATH",
+                     help="cosim: put another FMU in place of component NAME (plant or controller); repeatable")
     run.set_defaults(handler=_run)
+
+    add_simulate_command(commands)
 
     args = parser.parse_args(argv)
     try:
         return args.handler(args)
-    except ConfigError as error:
+    except (ConfigError, CosimError) as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_FAULT
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.standalone and args.fmu:
+        raise ConfigError("command line", "--fmu", "swapping FMUs needs the cosim coupling (drop --standalone)")
     summary = run_scenario(args.scenario, coupling="standalone" if args.standalone else "cosim", out_dir=args.out,
-                           controller=args.controller, progress=sys.stderr.isatty(),
-                           plots=not args.no_plots)
+                           controller=args.controller, progress=sys.stderr.isatty(), plots=not args.no_plots,
+                           fmu_overrides=parse_fmu_overrides(args.fmu))
     shown = {k: summary[k] for k in ("scenario", "coupling", "outcome", "sim_time", "real_time_factor", "final_x",
                                      "modes_visited", "out_dir")}
     print(json.dumps(shown, indent=2))
@@ -47,3 +54,4 @@ def _run(args: argparse.Namespace) -> int:
     if summary["outcome"] in SUCCESS:
         return EXIT_OK
     return EXIT_FAULT if summary["outcome"] == "fault" else EXIT_NOT_REACHED
+

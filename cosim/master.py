@@ -646,14 +646,23 @@ def add_simulate_command(subparsers: argparse._SubParsersAction) -> argparse.Arg
     return parser
 
 
-def main_simulate(args: argparse.Namespace) -> int:
+def parse_fmu_overrides(pairs: list[str]) -> dict[str, str]:
+    """--fmu NAME=PATH arguments as {component name: FMU path}."""
     overrides = {}
-    for item in args.fmu:
+    for item in pairs:
         name, sep, path = item.partition("=")
         if not sep or not name or not path:
-            print(f"error: --fmu expects NAME=PATH, got {item!r}", file=sys.stderr)
-            return EXIT_FAULT
+            raise CosimError(f"--fmu expects NAME=PATH, got {item!r}")
         overrides[name] = path
+    return overrides
+
+
+def main_simulate(args: argparse.Namespace) -> int:
+    try:
+        overrides = parse_fmu_overrides(args.fmu)
+    except CosimError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_FAULT
     progress = ProgressLine(args.stop_time or 0.0, enabled=sys.stderr.isatty() and args.stop_time is not None)
     try:
         summary = simulate_ssp(args.ssp_dir, stop_time=args.stop_time, step_size=args.step,

@@ -9,8 +9,10 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from interface.config import REPO_ROOT, ConfigError
-from interface.scenario import Scenario, load_scenario, scenario_from_dict
+import tomli_w
+
+from interface.config import REPO_ROOT, ConfigError, parse_toml
+from interface.scenario import Scenario, scenario_from_dict
 from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, GROUND_TRUTH_NAMES, MODES, SENSOR_NAMES
 
 from .outcome import OutcomeMonitor
@@ -25,26 +27,27 @@ SUCCESS = ("completed", "emergency_stop")
 
 
 def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosim", out_dir: str | Path | None = None,
-                 controller: str = "situational", progress: bool = False, plots: bool = True) -> dict[str, Any]:
+                 controller: str = "situational", progress: bool = False, plots: bool = True,
+                 fmu_overrides: Mapping[str, str | Path] | None = None) -> dict[str, Any]:
     """Run one scenario (a file, or a dict as a scenario file holds it) and write trajectory.csv,
     summary.json and the pictures to `out_dir` (default results/runs/<name>-<timestamp>/).
-    Returns the summary. Bad input raises ConfigError before anything runs; a fault during the run
-    is recorded in the summary (outcome "fault") with everything simulated until then kept."""
+    `fmu_overrides` (cosim only) puts other FMU files in place of the components "plant" and
+    "controller". Returns the summary. Bad input raises ConfigError before anything runs; a fault
+    during the run is recorded in the summary (outcome "fault") with everything simulated until
+    then kept."""
     if coupling not in COUPLINGS:
         raise ConfigError("run", "coupling", f"expected one of {', '.join(COUPLINGS)}, got {coupling!r}")
     if controller not in CONTROLLERS:
         raise ConfigError("run", "controller", f"expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
-    if isinstance(scenario, Mapping):
-        scn = scenario_from_dict(scenario)
-    else:
-        scn = load_scenario(scenario)
+    text, source = scenario_text(scenario)
+    scn = scenario_from_dict(parse_toml(text, source), source=source)
     settings, ctrl = _make_controller(scn, controller)
     out = Path(out_dir) if out_dir is not None else default_out_dir(scn.name)
     out.mkdir(parents=True, exist_ok=True)
 
     monitor = OutcomeMonitor(goal_x=scn.goal_x, end_time=scn.end_time)
     bar = ProgressLine(scn.end_time, enabled=progress)
-    reason = None
+    reason, extra = None, {}
     last = {"t": 0.0, "x_rear": float("nan")}
     wall_start = time.perf_counter()
     with TrajectoryWriter(out / "trajectory.csv", COLUMNS) as writer:
@@ -61,7 +64,8 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
                 simulate_standalone(scn, ctrl, settings.period, on_row)
             else:
                 from .cosim_run import simulate_cosim
-                simulate_cosim(scn, controller, out, on_row)
+                master = simulate_cosim(text, scn.end_time, settings.period, controller, out, on_row, fmu_overrides)
+                extra = {"ssp": master["ssp"], "fmus": master["components"]}
         except (ArithmeticError, RuntimeError, ValueError, OSError) as error:  # a fault mid-run: keep what we have
             reason = f"{type(error).__name__}: {error}"
         finally:
@@ -84,6 +88,7 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
         "vehicle_mass": vehicle_mass(scn.params["vehicle"]),
         "goal_x": scn.goal_x,
         "versions": versions(),
+        **extra,
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if plots and writer.rows > 1:
@@ -93,6 +98,17 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
         signal_plot(out / "signals.png", traj, title=title)
     summary["out_dir"] = str(out)
     return summary
+
+
+def scenario_text(scenario: str | Path | Mapping[str, Any]) -> tuple[str, str]:
+    """The scenario as TOML text (what the FMUs are given) and the name of its source."""
+    if isinstance(scenario, Mapping):
+        return tomli_w.dumps(dict(scenario)), "<scenario>"
+    path = Path(scenario)
+    try:
+        return path.read_text(encoding="utf-8"), str(path)
+    except OSError as error:
+        raise ConfigError(path, None, f"cannot be read: {error.strerror}") from None
 
 
 def _make_controller(scn: Scenario, kind: str):

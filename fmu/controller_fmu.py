@@ -3,20 +3,20 @@ SENSORS, outputs COMMANDS and DIAGNOSTICS (interface.signals; mode and stage are
 wrapper: the control logic is all in controller/.
 
 Each step hands the controller the sensors sampled at the step's start and holds the commands it
-returns over the next step. Parameters: the scenario file (for the cruise speed and its
+returns over the next step. Parameters: the scenario (TOML text of a scenario file: the cruise speed and its
 [controller] overrides), the vehicle file and the controller settings file (defaults: bundled).
 """
-from pathlib import Path
-
 from pythonfmu import Fmi2Causality, Fmi2Slave
 
 from controller import Controller as SituationalController, load_settings
 from fmu_ports import bundled_or_given, hold_namespace, register_parameter, register_signals, store
-from interface.scenario import load_scenario
+from interface.config import parse_toml
+from interface.scenario import scenario_from_dict
 from interface.signals import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
 
 BUNDLED_VEHICLE = "vehicles/reference.toml"
 BUNDLED_SETTINGS = "controllers/situational.toml"
+SCENARIO_SOURCE = "controller FMU parameter 'scenario'"
 
 hold_namespace(globals())  # see fmu_ports
 
@@ -30,7 +30,7 @@ class Controller(Fmi2Slave):
         self.scenario = ""
         self.vehicle = ""
         self.settings = ""
-        register_parameter(self, "scenario", "scenario TOML file (required: cruise speed, [controller] overrides)")
+        register_parameter(self, "scenario", "the scenario: TOML text of a scenario file (required: cruise speed, [controller] overrides)")
         register_parameter(self, "vehicle", f"vehicle TOML file; empty: the bundled {BUNDLED_VEHICLE}")
         register_parameter(self, "settings", f"controller settings TOML; empty: the bundled {BUNDLED_SETTINGS}")
         self.inputs, self.outputs = {}, {}
@@ -41,8 +41,8 @@ class Controller(Fmi2Slave):
     def exit_initialization_mode(self):
         if not self.scenario:
             raise ValueError("parameter 'scenario' is not set")
-        scenario = load_scenario(Path(self.scenario).expanduser().resolve(),
-                                 vehicle_path=bundled_or_given(self.vehicle, self.resources, BUNDLED_VEHICLE))
+        scenario = scenario_from_dict(parse_toml(self.scenario, SCENARIO_SOURCE), source=SCENARIO_SOURCE,
+                                      vehicle_path=bundled_or_given(self.vehicle, self.resources, BUNDLED_VEHICLE))
         settings = load_settings(scenario.params, scenario.speed,
                                  path=bundled_or_given(self.settings, self.resources, BUNDLED_SETTINGS),
                                  overrides=scenario.controller, overrides_source=scenario.source)

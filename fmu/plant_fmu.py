@@ -1,20 +1,20 @@
 """The plant (plant.Plant) as an FMI 2.0 co-simulation FMU: inputs COMMANDS, outputs SENSORS and
 GROUND_TRUTH (interface.signals). A thin wrapper: the physics is all in plant/.
 
-Parameters: the scenario file (required), the vehicle file (default: the bundled reference
+Parameters: the scenario (required; the TOML text of a scenario file, so that an SSP directory
+carries it wherever it goes), the vehicle file (default: the bundled reference
 vehicle), and solver settings that override the files' [solver] table when set.
 """
-from pathlib import Path
-
 from pythonfmu import Fmi2Causality, Fmi2Slave, Real
 
 from fmu_ports import bundled_or_given, hold_namespace, register_parameter, register_signals, store
-from interface.config import load_toml
+from interface.config import parse_toml
 from interface.scenario import scenario_from_dict
 from interface.signals import PLANT_INPUTS, PLANT_OUTPUTS
 from plant import Plant as VehiclePlant
 
 BUNDLED_VEHICLE = "vehicles/reference.toml"
+SCENARIO_SOURCE = "plant FMU parameter 'scenario'"
 
 hold_namespace(globals())  # see fmu_ports
 
@@ -31,7 +31,7 @@ class Plant(Fmi2Slave):
         self.vehicle = ""
         self.integrator = self.default_integrator
         self.solver_step_size = self.default_solver_step_size
-        register_parameter(self, "scenario", "scenario TOML file (required)")
+        register_parameter(self, "scenario", "the scenario: TOML text of a scenario file (required)")
         register_parameter(self, "vehicle", f"vehicle TOML file; empty: the bundled {BUNDLED_VEHICLE}")
         register_parameter(self, "integrator", "GeneralizedAlpha, ExplicitMidpoint or RK44; empty: as the files say")
         register_parameter(self, "solver_step_size", "integrator step [s]; 0: as the files say", kind=Real)
@@ -43,8 +43,7 @@ class Plant(Fmi2Slave):
     def exit_initialization_mode(self):
         if not self.scenario:
             raise ValueError("parameter 'scenario' is not set")
-        scenario_path = Path(self.scenario).expanduser().resolve()
-        data = load_toml(scenario_path)
+        data = parse_toml(self.scenario, SCENARIO_SOURCE)
         solver = dict(data.get("solver", {}))
         if self.integrator:
             solver["integrator"] = self.integrator
@@ -52,7 +51,7 @@ class Plant(Fmi2Slave):
             solver["step_size"] = self.solver_step_size
         if solver:
             data["solver"] = solver
-        scenario = scenario_from_dict(data, source=scenario_path,
+        scenario = scenario_from_dict(data, source=SCENARIO_SOURCE,
                                       vehicle_path=bundled_or_given(self.vehicle, self.resources, BUNDLED_VEHICLE))
         self.plant = VehiclePlant(scenario)
         store(self.outputs, self.plant.outputs(), PLANT_OUTPUTS)

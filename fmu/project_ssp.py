@@ -13,16 +13,17 @@ PLANTS = ("Plant", "PlantFine")
 CONTROLLERS = ("Controller", "BaselineController")
 
 
-def write_project_ssp(ssp_dir: str | Path, scenario: str | Path, plant: str = "Plant",
+def write_project_ssp(ssp_dir: str | Path, scenario_toml: str, plant: str = "Plant",
                       controller: str = "Controller", fmu_dir: str | Path = DEFAULT_OUT_DIR,
                       stop_time: float | None = None, step_size: float = DEFAULT_STEP_SIZE) -> Path:
     """Write an SSP directory with components "plant" and "controller" (the named FMUs, built or
-    reused in `fmu_dir`), both given the `scenario` file; returns the directory."""
+    reused in `fmu_dir`), both given the scenario (the TOML text of a scenario file, so that the
+    directory runs anywhere); returns the directory."""
     if plant not in PLANTS or controller not in CONTROLLERS:
         raise ValueError(f"expected a plant of {PLANTS} and a controller of {CONTROLLERS}, "
                          f"got {plant!r} and {controller!r}")
     fmus = build_fmus(fmu_dir, [plant, controller])
-    files = {"scenario": str(Path(scenario).resolve())}
+    files = {"scenario": scenario_toml}
     return write_ssp(ssp_dir, [
         ComponentSpec("plant", fmus[plant], PLANT_INPUTS, PLANT_OUTPUTS, files),
         ComponentSpec("controller", fmus[controller], CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, files),

@@ -24,12 +24,20 @@ class ConfigError(ValueError):
 def load_toml(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     try:
-        with path.open("rb") as f:
-            return tomllib.load(f)
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError(path, None, "file not found") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(path, None, f"cannot be read: {e}") from None
+    return parse_toml(text, path)
+
+
+def parse_toml(text: str, source: str | Path) -> dict[str, Any]:
+    """TOML text (a file's content, or a parameter holding one) as a dict."""
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise ConfigError(path, None, f"not valid TOML: {e}") from None
+        raise ConfigError(source, None, f"not valid TOML: {e}") from None
 
 
 def merge_overrides(defaults: Mapping[str, Any], overrides: Mapping[str, Any],

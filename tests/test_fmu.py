@@ -86,7 +86,7 @@ def test_project_fmus_validate_and_expose_exactly_the_signal_interface(project_f
 
 def test_plant_fmu_runs_alone_in_fmpy_and_stands_on_its_wheels(project_fmus):
     result = fmpy.simulate_fmu(str(project_fmus["Plant"]), stop_time=0.3, step_size=0.01, output_interval=0.01,
-                               start_values={"scenario": str(FLAT)},
+                               start_values={"scenario": FLAT.read_text()},
                                output=["z", "pitch", *[f"fn_{i}" for i in range(1, 7)]])
     vehicle = load_vehicle()["vehicle"]
     weight = 9.81 * (3 * vehicle["module_mass"] + 6 * vehicle["wheel_mass"])
@@ -104,7 +104,7 @@ def test_controller_fmu_runs_alone_in_fmpy_and_stays_nominal_on_flat_readings(pr
                    "range_3": r / np.sin(np.radians(45))}
     for name in ("Controller", "BaselineController"):
         result = fmpy.simulate_fmu(str(project_fmus[name]), stop_time=0.2, step_size=0.01, output_interval=0.01,
-                                   start_values={"scenario": str(FLAT), **flat_ranges},
+                                   start_values={"scenario": FLAT.read_text(), **flat_ranges},
                                    output=["mode", "stage", *[s.name for s in COMMANDS]])
         assert np.all(result["mode"] == 0), name
         for command in COMMANDS:
@@ -112,7 +112,7 @@ def test_controller_fmu_runs_alone_in_fmpy_and_stays_nominal_on_flat_readings(pr
 
 
 def plant_controller_ssp(project_fmus, ssp_dir, plant="Plant", controller="Controller"):
-    return write_project_ssp(ssp_dir, FLAT, plant, controller, fmu_dir=project_fmus.out_dir, stop_time=1.0)
+    return write_project_ssp(ssp_dir, FLAT.read_text(), plant, controller, fmu_dir=project_fmus.out_dir, stop_time=1.0)
 
 
 def test_plant_and_controller_fmus_drive_under_the_master(project_fmus, tmp_path):
@@ -174,7 +174,7 @@ except ImportError:
     pass
 import fmpy
 result = fmpy.simulate_fmu(sys.argv[2], stop_time=0.1, step_size=0.01, output_interval=0.01,
-                           start_values={"scenario": sys.argv[3]}, output=[sys.argv[4]])
+                           start_values={"scenario": open(sys.argv[3]).read()}, output=[sys.argv[4]])
 print(result[-1][sys.argv[4]], sys.modules["interface"].__file__)
 """
 
