@@ -349,9 +349,9 @@ class Controller:
         as the wheels drive on. The bend goal is bounded (front module at most rear_lift above the
         middle one) or the reaction would swing the rear up and over. Once rangefinder 3 sees the
         top just under the rear wheels, with the middle module level, the bend goes passive and the
-        wheels settle. Ends with the middle
-        module level, the rear module retracted and ground under the rear wheels (level alone is
-        not enough: the reaction can hold the rear wheels in the air short of the wall)."""
+        wheels settle. Ends with the middle module level, the rear module retracted and ground
+        under the rear wheels (level alone is not enough: the reaction can hold the rear wheels in
+        the air short of the wall)."""
         c, tol, th = self.s.climb, self.s.tolerances, self.s.thresholds
         self.odometry = "middle"
         creep = self.s.speeds["creep"]
