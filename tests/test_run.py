@@ -1,0 +1,94 @@
+"""One scenario, three ways: standalone, cosim under our master, and the cosim run's SSP directory
+under libcosim; FMU swapping and a mismatched swap at the command line."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cosim.compare import compare_files
+from cosim.master import CosimError, simulate_ssp
+from cosim.reference import default_tolerances
+from cosim.run import run_scenario
+from cosim.trajectory import read_trajectory
+from fmu.build import build_fmus
+from interface.config import REPO_ROOT
+from test_master_libcosim import run_libcosim
+
+# A short climb: the front reaches the 0.10 m step after about 1.5 s; 8 s covers the lift.
+SHORT_CLIMB = {"name": "short_climb", "end_time": 8.0, "goal_x": 4.0,
+               "terrain": {"friction": 0.5, "obstacles": [{"type": "step", "x": 1.8, "height": 0.10}]}}
+TUBE_SIGNALS = ("x", "z", "pitch", "bend_angle", "ext_front", "ext_rear")
+
+
+@pytest.fixture(scope="module")
+def both_couplings(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    return {coupling: run_scenario(SHORT_CLIMB, coupling=coupling, out_dir=root / coupling, plots=False)
+            for coupling in ("standalone", "cosim")}
+
+
+def test_cosim_and_standalone_agree_within_tubes(both_couplings):
+    standalone, cosim = both_couplings["standalone"], both_couplings["cosim"]
+    assert standalone["outcome"] == cosim["outcome"] == "timeout"
+    tolerances = {name: default_tolerances()[name] for name in TUBE_SIGNALS}
+    comparison = compare_files(f"{cosim['out_dir']}/trajectory.csv", f"{standalone['out_dir']}/trajectory.csv",
+                               tolerances)
+    assert comparison.passed, comparison.report()
+    run = read_trajectory(f"{cosim['out_dir']}/trajectory.csv")
+    assert "step_climb" in cosim["modes_visited"] and np.ptp(run["bend_angle"]) > 0.1  # the frame did move
+
+
+def test_cosim_rows_pair_sensors_with_the_commands_computed_from_them(both_couplings):
+    standalone = read_trajectory(f"{both_couplings['standalone']['out_dir']}/trajectory.csv")
+    cosim = read_trajectory(f"{both_couplings['cosim']['out_dir']}/trajectory.csv")
+    assert len(cosim) == len(standalone)
+    np.testing.assert_array_equal(cosim["range_2"], standalone["range_2"])
+    for name in ("wheel_torque_5", "torque_bend", "mode", "H_2"):
+        # the last row has no later controller step: it holds the commands of the one before
+        np.testing.assert_allclose(cosim[name][:-1], standalone[name][:-1], rtol=0, atol=1e-9, err_msg=name)
+        assert cosim[name][-1] == cosim[name][-2]
+
+
+def test_cosim_summary_names_its_ssp_and_fmus(both_couplings):
+    cosim = both_couplings["cosim"]
+    summary = json.loads((REPO_ROOT / cosim["out_dir"] / "summary.json").read_text())
+    assert summary["coupling"] == "cosim"
+    assert set(summary["fmus"]) == {"plant", "controller"}
+    assert (REPO_ROOT / summary["ssp"] / "SystemStructure.ssd").is_file()
+
+
+def test_the_cosim_runs_ssp_directory_runs_in_libcosim_as_in_our_jacobi(both_couplings, tmp_path):
+    ssp = both_couplings["cosim"]["ssp"]
+    watched = ["x", "z", "pitch", "bend_angle", "ext_front", "ext_rear"]
+    theirs = run_libcosim(ssp, "plant", watched, 100)
+    simulate_ssp(ssp, stop_time=1.0, algorithm="jacobi", out_dir=tmp_path / "ours")
+    ours = read_trajectory(tmp_path / "ours" / "trajectory.csv")
+    np.testing.assert_allclose(np.column_stack([ours[f"plant.{name}"] for name in watched])[1:], theirs,
+                               rtol=1e-9, atol=1e-9)
+
+
+def test_a_swapped_controller_fmu_drives_the_run(tmp_path):
+    baseline = build_fmus(names=["BaselineController"])["BaselineController"]
+    summary = run_scenario(SHORT_CLIMB, out_dir=tmp_path, plots=False, fmu_overrides={"controller": baseline})
+    assert summary["fmus"]["controller"] == str(baseline)
+    assert summary["modes_visited"] == ["nominal"]  # the baseline never leaves nominal mode
+    x = read_trajectory(tmp_path / "trajectory.csv")["x"]
+    assert x[-1] > x[0] + 0.3  # it drives, and stalls at the step: its front wheels stop at the wall
+    assert x[-1] < 1.8 - 0.6 - 0.2 + 0.05
+
+
+def test_a_mismatched_swap_is_refused_before_the_first_step_listing_every_mismatch(tmp_path):
+    plant = build_fmus(names=["Plant"])["Plant"]
+    with pytest.raises(CosimError) as caught:
+        run_scenario(SHORT_CLIMB, out_dir=tmp_path, plots=False, fmu_overrides={"controller": plant})
+    message = str(caught.value)
+    assert "wheel_torque_1" in message and "torque_bend" in message and "mode" in message
+    result = subprocess.run([sys.executable, "-m", "cosim", "run", str(REPO_ROOT / "scenarios" / "flat.toml"),
+                             "--out", str(tmp_path / "cli"), "--fmu", f"controller={plant}"],
+                            capture_output=True, text=True, cwd=REPO_ROOT)
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr and "controller" in result.stderr and "wheel_torque_1" in result.stderr
