@@ -8,7 +8,11 @@ from collections.abc import Sequence
 
 from interface.config import ConfigError
 
+from .batch import add_batch_command
+from .compare import add_compare_command
+from .course import add_course_command
 from .master import CosimError, add_simulate_command, parse_fmu_overrides
+from .reference import add_reference_command
 from .run import CONTROLLERS, SUCCESS, run_scenario
 
 # Exit codes: the run reached its expected end; it did not (timeout, tipped over); it faulted or
@@ -31,6 +35,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     run.set_defaults(handler=_run)
 
     add_simulate_command(commands)
+    add_batch_command(commands)
+    add_course_command(commands)
+    add_compare_command(commands)
+    add_reference_command(commands)
 
     args = parser.parse_args(argv)
     try:
