@@ -70,7 +70,7 @@ def load_settings(vehicle_params: Mapping[str, Mapping[str, Any]], speed: float,
     """The settings of `path` with `overrides` (a scenario's [controller] table) applied, scaled to
     `vehicle_params` (the tables of interface.vehicle.load_vehicle). Bad input raises ConfigError."""
     raw = load_toml(path)
-    if Path(path) != DEFAULT_SETTINGS:   # another settings file must hold exactly the default's keys
+    if Path(path).resolve() != DEFAULT_SETTINGS.resolve():  # another file must hold exactly the default's keys
         _check_keys(raw, load_toml(DEFAULT_SETTINGS), path)
     _validate(raw, path)
     merged = raw
