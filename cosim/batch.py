@@ -582,14 +582,15 @@ def plot_batch(out: Path, records: Sequence[Mapping[str, Any]], sweep: Sweep, sw
     if np.isfinite(sizes).any():
         fig, ax = plt.subplots(figsize=(7, 5))
         types = [str(r.get("obstacle_type") or "") for r in records]
-        for kind in dict.fromkeys(types):
+        for number, kind in enumerate(dict.fromkeys(types)):
+            colour = f"C{number}"  # one colour per obstacle type, crossed or not
             chosen = np.array([t == kind for t in types])
             crossed = chosen & np.isfinite(times)
-            ax.scatter(sizes[crossed], times[crossed], label=f"{kind or 'obstacle'}: crossed", s=50)
+            ax.scatter(sizes[crossed], times[crossed], color=colour, label=f"{kind or 'obstacle'}: crossed", s=50)
             missed = chosen & ~np.isfinite(times)
             if missed.any():
-                ax.scatter(sizes[missed], np.zeros(missed.sum()), marker="x", s=60,
-                           label=f"{kind or 'obstacle'}: not crossed")
+                ax.scatter(sizes[missed], np.zeros(missed.sum()), color=colour, marker="x", s=60,
+                           label=f"{kind or 'obstacle'}: not crossed (drawn at 0)")
         size_label = ("obstacle size [m]: step height, descent depth, ditch width"
                       if sweep.size_key == "obstacle_size" else sweep.size_key)
         ax.set(xlabel=size_label, ylabel="time to cross [s]",
