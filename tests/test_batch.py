@@ -258,11 +258,12 @@ def test_an_existing_cluster_takes_the_same_runs_by_its_address(tmp_path):
     assert [r["outcome"] for r in records] == ["timeout", "completed"]
 
 
-def test_real_runs_of_plant_and_controller(tmp_path):
-    """Two short standalone runs through run_scenario: the batch and the run agree on their files."""
+@pytest.mark.parametrize("coupling", ["standalone", "cosim"])
+def test_real_runs_of_plant_and_controller(tmp_path, coupling):
+    """Two short runs through run_scenario: the batch and the run agree on their files."""
     base = REPO_ROOT / "sweeps" / "bench_base.toml"
     path = tmp_path / "real.toml"
-    path.write_text(f'name = "real"\nbase = "{base}"\nrun_plots = false\n'
+    path.write_text(f'name = "real"\nbase = "{base}"\ncoupling = "{coupling}"\nrun_plots = false\n'
                     '[grid]\n"end_time" = [1.0]\n"terrain.friction" = [0.3, 0.7]\n')
     records = run_batch(path, out_dir=tmp_path / "out", serial=True, progress_stream=io.StringIO())
     for record in records:
@@ -271,7 +272,7 @@ def test_real_runs_of_plant_and_controller(tmp_path):
         assert 0.1 < record["final_x"] < 0.3   # it drove off towards 0.3 m/s, and no farther than that allows
         run_dir = tmp_path / "out" / record["run_id"]
         summary = json.loads((run_dir / "summary.json").read_text())
-        assert summary["friction"] == record["values"]["terrain.friction"]
+        assert summary["friction"] == record["values"]["terrain.friction"] and summary["coupling"] == coupling
         assert (run_dir / "trajectory.csv").stat().st_size > 1000
 
 
