@@ -26,21 +26,6 @@ class PlantError(RuntimeError):
     """The simulation cannot go on (the solver diverged or failed); says at what time."""
 
 
-def _rot_x(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def _rot_y(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _rot_z(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def pitch_roll(rotation: np.ndarray) -> tuple[float, float]:
     """Pitch (nose up > 0) and roll (right side down > 0) of a body frame, as a two-axis
     inclinometer measures them against gravity."""
@@ -50,22 +35,28 @@ def pitch_roll(rotation: np.ndarray) -> tuple[float, float]:
 
 class Kinematics:
     """Poses of the modules and wheel centres from the tree's joint coordinates (the same
-    chain as plant.model builds)."""
+    chain as plant.model builds), in closed form: this runs twice per exchange step."""
 
     def __init__(self, vehicle: dict):
         self.spacing = vehicle["axle_spacing"]
-        self.half_track = vehicle["track"] / 2.0
+        self.wheel_sides = vehicle["track"] / 2.0 * np.array([1.0, -1.0] * 3)  # left (+y) first
 
-    def poses(self, q: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
-        """Axle centres and rotations of front, middle, rear module; wheel centres (6, 3)."""
-        r_mid = _rot_z(q[3]) @ _rot_y(q[4]) @ _rot_x(q[5])
-        r_front = r_mid @ _rot_y(q[m.BEND])
+    def poses(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Axle centres (3, 3) and rotations (3, 3, 3) of front, middle, rear module; wheel
+        centres (6, 3)."""
+        cz, sz = math.cos(q[3]), math.sin(q[3])
+        cy, sy = math.cos(q[4]), math.sin(q[4])
+        cx, sx = math.cos(q[5]), math.sin(q[5])
+        r_mid = np.array([[cz * cy, cz * sy * sx - sz * cx, cz * sy * cx + sz * sx],   # Rz Ry Rx
+                          [sz * cy, sz * sy * sx + cz * cx, sz * sy * cx - cz * sx],
+                          [-sy, cy * sx, cy * cx]])
+        cb, sb = math.cos(q[m.BEND]), math.sin(q[m.BEND])
+        r_front = r_mid @ np.array([[cb, 0.0, sb], [0.0, 1.0, 0.0], [-sb, 0.0, cb]])
         middle = q[:3]
-        front = middle + r_front[:, 0] * (self.spacing + q[m.FRONT])
-        rear = middle + r_mid[:, 0] * (q[m.REAR] - self.spacing)
-        axles, rotations = [front, middle, rear], [r_front, r_mid, r_mid]
-        wheels = np.array([axle + side * self.half_track * rot[:, 1]
-                           for axle, rot in zip(axles, rotations) for side in (1.0, -1.0)])
+        axles = np.array([middle + r_front[:, 0] * (self.spacing + q[m.FRONT]), middle,
+                          middle + r_mid[:, 0] * (q[m.REAR] - self.spacing)])
+        rotations = np.array([r_front, r_mid, r_mid])
+        wheels = np.repeat(axles, 2, axis=0) + self.wheel_sides[:, None] * np.repeat(rotations[:, :, 1], 2, axis=0)
         return axles, rotations, wheels
 
 
@@ -80,6 +71,11 @@ class Plant:
         self._profile_points = np.asarray(scenario.profile, dtype=float)
         self._profile = Profile(self._profile_points)
         self._kinematics = Kinematics(vehicle)
+        # rangefinders 1-3: module (front, front, rear), mount along its axis, beam in its frame
+        self._range_modules = np.array([0, 0, 2])
+        self._range_mounts = np.array([sensors[f"range_{i}_mount_x"] for i in (1, 2, 3)])
+        angles = np.radians([sensors[f"range_{i}_angle_deg"] for i in (1, 2, 3)])
+        self._range_beams = np.stack([np.cos(angles), np.zeros(3), -np.sin(angles)], axis=1)
         self._rng = np.random.default_rng(sensors["seed"])
         self._step = solver["step_size"]
 
@@ -142,9 +138,11 @@ class Plant:
             elif not near and body_contact.isActive:
                 body_contact.isActive = False
 
-    def _body_points(self, axles: list[np.ndarray], rotations: list[np.ndarray]) -> np.ndarray:
+    def _body_points(self, axles: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+        """x-z centres of the body spheres, module by module."""
         along = self._model.body_spheres
-        return np.concatenate([axle[[0, 2]] + along[:, None] * rot[[0, 2], 0] for axle, rot in zip(axles, rotations)])
+        points = axles[:, None, [0, 2]] + along[None, :, None] * rotations[:, None, [0, 2], 0]
+        return points.reshape(-1, 2)
 
     def _solve(self, solver, settings: exu.SimulationSettings, start_time: float, end_time: float) -> bool:
         # SolveSteps runs (it.endTime - it.startTime) / step size steps from the current state
@@ -251,15 +249,10 @@ class Plant:
         axles_ahead, rotations_ahead, wheels_ahead = self._kinematics.poses(q + eps * q_t)
         s = self._sensors
 
-        origins, directions = [], []
-        for module_index, mount, angle in ((0, s["range_1_mount_x"], s["range_1_angle_deg"]),
-                                           (0, s["range_2_mount_x"], s["range_2_angle_deg"]),
-                                           (2, s["range_3_mount_x"], s["range_3_angle_deg"])):
-            rot = rotations[module_index]
-            theta = math.radians(angle)
-            origins.append((axles[module_index] + mount * rot[:, 0])[[0, 2]])
-            directions.append((rot @ np.array([math.cos(theta), 0.0, -math.sin(theta)]))[[0, 2]])
-        ranges = self._profile.ray_casts(np.array(origins), np.array(directions), s["range_max"])
+        modules = self._range_modules
+        origins = (axles[modules] + self._range_mounts[:, None] * rotations[modules, :, 0])[:, [0, 2]]
+        directions = np.einsum("nij,nj->ni", rotations[modules], self._range_beams)[:, [0, 2]]
+        ranges = self._profile.ray_casts(origins, directions, s["range_max"])
         if s["range_noise_std"] > 0:
             ranges = ranges + self._rng.normal(0.0, s["range_noise_std"], 3)
         if s["range_dropout"] > 0:

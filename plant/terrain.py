@@ -41,34 +41,42 @@ class Profile:
         the first crossing of the profile, or max_range when it crosses nothing closer. A
         direction that is the x-z projection of a 3D unit vector gives the 3D distance."""
         # origin + t*direction = start + s*delta, solved for t and s on every segment
-        denom = directions[:, None, 0] * self.delta[None, :, 1] - directions[:, None, 1] * self.delta[None, :, 0]
-        rel = self.start[None, :, :] - origins[:, None, :]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (rel[..., 0] * self.delta[None, :, 1] - rel[..., 1] * self.delta[None, :, 0]) / denom
-            s = (rel[..., 0] * directions[:, None, 1] - rel[..., 1] * directions[:, None, 0]) / denom
-        hit = (np.abs(denom) > 1e-14) & (t >= 0.0) & (s >= 0.0) & (s <= 1.0)
+        dx, dz = directions[:, 0, None], directions[:, 1, None]
+        sx, sz = self.delta[:, 0], self.delta[:, 1]
+        denom = dx * sz - dz * sx
+        crossing = np.abs(denom) > 1e-14
+        denom = np.where(crossing, denom, 1.0)  # parallel: no crossing, and no division by 0
+        rel_x = self.start[:, 0] - origins[:, 0, None]
+        rel_z = self.start[:, 1] - origins[:, 1, None]
+        t = (rel_x * sz - rel_z * sx) / denom
+        s = (rel_x * dz - rel_z * dx) / denom
+        hit = crossing & (t >= 0.0) & (s >= 0.0) & (s <= 1.0)
         return np.minimum(np.where(hit, t, np.inf).min(axis=1), max_range)
+
+    def _closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """For each point (n, 2) and segment: the position s in [0, 1] of the closest point
+        on the segment and the offset from it to the point (x, z), each (n, segments)."""
+        rel_x = points[:, 0, None] - self.start[:, 0]
+        rel_z = points[:, 1, None] - self.start[:, 1]
+        s = np.clip((rel_x * self.delta[:, 0] + rel_z * self.delta[:, 1]) / self.length_sq, 0.0, 1.0)
+        return s, rel_x - s * self.delta[:, 0], rel_z - s * self.delta[:, 1]
 
     def clearance(self, points: np.ndarray) -> float:
         """Smallest distance from any of the points (n, 2) to the profile."""
-        rel = points[:, None, :] - self.start[None, :, :]
-        s = np.clip(np.einsum("sj,nsj->ns", self.delta, rel) / self.length_sq, 0.0, 1.0)
-        offset = rel - s[:, :, None] * self.delta[None, :, :]
-        return float(np.sqrt(np.einsum("nsj,nsj->ns", offset, offset).min()))
+        _, offset_x, offset_z = self._closest(points)
+        return float(np.sqrt((offset_x * offset_x + offset_z * offset_z).min()))
 
     def normal_forces(self, centres: np.ndarray, velocities: np.ndarray, radius: float,
                       stiffness: float, damping: float) -> np.ndarray:
         """Normal force on each circle (centres and velocities (n, 2)) from a penalty
         contact with every segment it overlaps, stiffness * depth + damping * depth rate, never
         pulling; a vertex shared by two overlapped segments counts once."""
-        rel = centres[:, None, :] - self.start[None, :, :]
-        s = np.clip(np.einsum("sj,nsj->ns", self.delta, rel) / self.length_sq, 0.0, 1.0)
-        offset = rel - s[:, :, None] * self.delta[None, :, :]
-        distance = np.sqrt(np.einsum("nsj,nsj->ns", offset, offset))
+        s, offset_x, offset_z = self._closest(centres)
+        distance = np.sqrt(offset_x * offset_x + offset_z * offset_z)
         touching = distance < radius
         # the end of segment i is the start of segment i+1: keep the vertex once
         touching[:, 1:] &= ~(touching[:, :-1] & (s[:, 1:] == 0.0) & (s[:, :-1] == 1.0))
-        normal = offset / np.maximum(distance, 1e-12)[:, :, None]
-        rate = -np.einsum("nsj,nj->ns", normal, velocities)
+        safe = np.maximum(distance, 1e-12)
+        rate = -(offset_x * velocities[:, 0, None] + offset_z * velocities[:, 1, None]) / safe
         force = np.maximum(stiffness * (radius - distance) + damping * rate, 0.0)
         return np.where(touching, force, 0.0).sum(axis=1)
