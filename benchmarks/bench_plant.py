@@ -51,7 +51,7 @@ def stepped(step_size: float) -> tuple:
         plant.set_inputs({})
         plant.advance(EXCHANGE_STEP)
         plant.outputs()
-        body_steps += plant._model.contacts[1].isActive
+        body_steps += plant.body_contact_on
         walls.append(time.perf_counter() - start)
     cpu = time.process_time() - cpu_start
     result = (walls[-1], plant.time, plant.outputs()["x"], plant.rescued_steps, body_steps, walls, cpu)

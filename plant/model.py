@@ -31,7 +31,7 @@ DRIVE_LINKS = WHEELS + (FRONT, REAR, BEND)
 DRIVE_SIGNS = np.array([1.0] * 6 + [1.0, -1.0, -1.0])
 # Body contact spheres per module, on its axis, from end to end: 5 leave dips of 23 mm between
 # them under the body (a corner can poke that far in); each sphere costs a tree-marker update
-# per right-hand side evaluation, the largest single cost of the model.
+# with its Jacobian (about 6 us) per right-hand side and per contact search.
 BODY_SPHERES = 5
 
 
@@ -46,6 +46,8 @@ class Model:
     drive_limits: np.ndarray           # saturation of each drive, order of DRIVE_LINKS
     body_spheres: np.ndarray           # positions along each module's axis from its axle
     body_radius: float
+    body_markers: list                 # tree markers of the body spheres, module by module
+    terrain: dict                      # what fills a contact set: ground marker, profile, friction, ...
 
 
 def _box_inertia(mass: float, lx: float, ly: float, lz: float) -> np.ndarray:
@@ -122,35 +124,60 @@ def build(mbs: exu.MainSystem, params: dict, profile: np.ndarray, friction: floa
     # set may overlap: the wheels never do (axles stay >= axle_spacing apart, body spheres lie
     # track/2 to the side), but neighbouring body spheres along a module do, so they alternate
     # between two body sets (spheres of different modules stay >= 0.2 m apart).
-    wheel_contact = _terrain_contact(mbs, ground_marker, profile, friction, s)
+    terrain = {"ground_marker": ground_marker, "profile": profile, "friction": friction, "solver": s,
+               "reach_up": r + spacing}
+    wheel_contact = mbs.AddGeneralContact()
+    _fill_terrain_contact(wheel_contact, **terrain)
     wheel_spheres = []
     for link in WHEELS:
         marker = mbs.AddMarker(eii.MarkerKinematicTreeRigid(objectNumber=tree, linkNumber=link,
                                                             localPosition=[0, 0, 0]))
         wheel_spheres.append(wheel_contact.AddSphereWithMarker(marker, r, s["contact_stiffness"],
                                                                s["contact_damping"], 0))
-    body_contacts = (_terrain_contact(mbs, ground_marker, profile, friction, s),
-                     _terrain_contact(mbs, ground_marker, profile, friction, s))
+    body_contacts = (mbs.AddGeneralContact(), mbs.AddGeneralContact())
     body_radius = v["module_height"] / 2.0
     reach = v["module_length"] / 2.0 - body_radius
     body_spheres = np.linspace(-reach, reach, BODY_SPHERES)
-    for link in MODULES:
-        for i, x in enumerate(body_spheres):
-            marker = mbs.AddMarker(eii.MarkerKinematicTreeRigid(objectNumber=tree, linkNumber=link,
-                                                                localPosition=[float(x), 0, 0]))
-            body_contacts[i % 2].AddSphereWithMarker(marker, body_radius, s["contact_stiffness"],
-                                                     s["contact_damping"], 0)
-    for contact in (wheel_contact, *body_contacts):
-        _size_search_tree(contact, profile, r + spacing)
+    body_markers = [mbs.AddMarker(eii.MarkerKinematicTreeRigid(objectNumber=tree, linkNumber=link,
+                                                               localPosition=[float(x), 0, 0]))
+                    for link in MODULES for x in body_spheres]
+    for contact in body_contacts:
+        _empty_contact(contact, terrain)
 
     limits = np.array([v["wheel_torque_max"]] * 6 + [v["extension_force_max"]] * 2 + [v["bend_torque_max"]])
     return Model(mbs=mbs, tree=tree, contacts=(wheel_contact, *body_contacts), wheel_spheres=wheel_spheres, contact_stiffness=k_eff,
-                 contact_damping=d_eff, drive_limits=limits, body_spheres=body_spheres, body_radius=body_radius)
+                 contact_damping=d_eff, drive_limits=limits, body_spheres=body_spheres, body_radius=body_radius,
+                 body_markers=body_markers, terrain=terrain)
 
 
-def _terrain_contact(mbs: exu.MainSystem, ground_marker: exu.MarkerIndex, profile: np.ndarray, friction: float,
-                     solver: dict) -> exu.GeneralContact:
-    contact = mbs.AddGeneralContact()
+def set_body_contact(model: Model, on: bool) -> None:
+    """Fill the two body contact sets with the body spheres and the terrain, or empty them.
+    Exudyn's contact search after every Newton iteration visits each sphere of a set even while
+    the set is switched off (isActive), so idle body contact is an empty set: that search then
+    costs a third as much. The caller assembles the system again."""
+    contacts = model.contacts[1:]
+    for contact in contacts:
+        _empty_contact(contact, model.terrain)
+    if not on:
+        return
+    for contact in contacts:
+        _fill_terrain_contact(contact, **model.terrain)
+    solver = model.terrain["solver"]
+    for index, marker in enumerate(model.body_markers):
+        along = index % BODY_SPHERES  # neighbours along a module alternate between the sets
+        contacts[along % 2].AddSphereWithMarker(marker, model.body_radius, solver["contact_stiffness"],
+                                                solver["contact_damping"], 0)
+
+
+def _empty_contact(contact: exu.GeneralContact, terrain: dict) -> None:
+    contact.Reset(freeMemory=False)  # with the memory freed, filling it again crashes Assemble
+    # Assemble wants a friction pairing and a search box even for a set without items
+    contact.SetFrictionPairings(np.array([[terrain["friction"]]]))
+    _size_search_tree(contact, terrain["profile"], terrain["reach_up"])
+
+
+def _fill_terrain_contact(contact: exu.GeneralContact, ground_marker: exu.MarkerIndex, profile: np.ndarray,
+                          friction: float, solver: dict, reach_up: float) -> None:
     contact.SetFrictionPairings(np.array([[friction]]))
     contact.frictionProportionalZone = solver["friction_proportional_zone"]
     contact.sphereSphereContact = True
@@ -163,7 +190,7 @@ def _terrain_contact(mbs: exu.MainSystem, ground_marker: exu.MarkerIndex, profil
     contact.AddTrianglesRigidBodyBased(rigidBodyMarkerIndex=ground_marker, contactStiffness=solver["contact_stiffness"],
                                        contactDamping=solver["contact_damping"], frictionMaterialIndex=0,
                                        pointList=points, triangleList=triangles, staticTriangles=True)
-    return contact
+    _size_search_tree(contact, profile, reach_up)
 
 
 def _size_search_tree(contact: exu.GeneralContact, profile: np.ndarray, reach_up: float) -> None:

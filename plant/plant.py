@@ -87,6 +87,7 @@ class Plant:
         self._solver = None
         self._implicit = solver["integrator"] == "GeneralizedAlpha"
         self.rescued_steps = 0  # exchange steps the explicit rescue integrated
+        self.body_contact_on = False  # the module bodies' contact sets are filled
         self._commands = np.zeros(len(COMMAND_NAMES))
         self._steps_done = 0
         self._closed = False
@@ -128,15 +129,22 @@ class Plant:
         self._outputs = self._measure()
 
     def _gate_body_contact(self, dt: float) -> None:
-        """Each body sphere costs a tree-marker update per right-hand side: switch the body
-        contact set off while every body sphere is clear of the terrain (as last measured)."""
-        near = self._body_clearance < BODY_CONTACT_MARGIN + 2 * self._body_speed * dt
-        for body_contact in self._model.contacts[1:]:
-            if near and not body_contact.isActive:
-                body_contact.isActive = True
-                body_contact.UpdateContacts(self._mbs)
-            elif not near and body_contact.isActive:
-                body_contact.isActive = False
+        """Body spheres cost a tree-marker update each per right-hand side and per contact
+        search: fill the body contact sets only while a body sphere is near the terrain (as last
+        measured), and empty them again once every one is clear. The system is assembled again
+        and the implicit solver restarts from the current state, as after a rescue."""
+        near = bool(self._body_clearance < BODY_CONTACT_MARGIN + 2 * self._body_speed * dt)
+        if near == self.body_contact_on:
+            return
+        state = self._mbs.systemData.GetSystemState()
+        if self._solver is not None:
+            self._solver.FinalizeSolver(self._mbs, self._settings)
+            self._solver = None
+        m.set_body_contact(self._model, near)
+        self._mbs.Assemble()  # resets the state to the initial one: put the current one back
+        for configuration in (exu.ConfigurationType.Initial, exu.ConfigurationType.Current):
+            self._mbs.systemData.SetSystemState(state, configuration)
+        self.body_contact_on = near
 
     def _body_points(self, axles: np.ndarray, rotations: np.ndarray) -> np.ndarray:
         """x-z centres of the body spheres, module by module."""
