@@ -31,6 +31,8 @@ class Vehicle:
     bend_torque_max: float
     range_max: float
     rangefinders: tuple[Rangefinder, Rangefinder, Rangefinder]
+    module_length: float    # frame body of a module, centred on its axle
+    module_height: float
 
     @property
     def spacing_max(self) -> float:
@@ -115,7 +117,8 @@ def _vehicle(params: Mapping[str, Mapping[str, Any]]) -> Vehicle:
         wheel_torque_max=v["wheel_torque_max"], extension_force_max=v["extension_force_max"],
         bend_torque_max=v["bend_torque_max"], range_max=s["range_max"],
         rangefinders=tuple(Rangefinder(s[f"range_{i}_mount_x"], math.radians(s[f"range_{i}_angle_deg"]))
-                           for i in (1, 2, 3)))
+                           for i in (1, 2, 3)),
+        module_length=v["module_length"], module_height=v["module_height"])
 
 
 def _scaled(table: Mapping[str, float], r: float) -> dict[str, float]:

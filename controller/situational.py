@@ -278,14 +278,18 @@ class Controller:
             self.enter(EMERGENCY_STOP, t)    # too high to climb, or the vehicle starts tipping back
             return self.emergency_halt(t, sensors)
         self.odometry = "middle"
-        bend = min(self.lift_bend(sensors, m["goal"]), c["lift_max"]) if "goal" in m else c["lift_max"]
+        if "goal" in m and "bend" not in m:
+            # Frozen once: a goal that kept following the middle module's pitch would, through the
+            # bend's reaction, tilt the middle further (a runaway when the rear loses its support).
+            m["bend"] = min(self.lift_bend(sensors, m["goal"]), c["lift_max"])
+        bend = m.get("bend", c["lift_max"])
         task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=bend, bend_rate=self.s.speeds["lift_rate"],
                     ext_rear=self.v.extension_max)
         if sensors["bend_angle"] >= c["lift_max"] - self.s.tolerances["angle"] and "goal" not in m:
             self.enter(EMERGENCY_STOP, t)    # raised as far as allowed and the top is still not seen
             return self.emergency_halt(t, sensors)
         if "goal" in m and sensors["bend_angle"] >= bend - self.s.tolerances["angle"]:
-            self.obstacle.update(height=m["height"], lift=m["goal"])
+            self.obstacle.update(height=m["height"], lift=m["bend"])
             return task, True
         return task, False
 
@@ -297,7 +301,7 @@ class Controller:
     def climb_extend_front(self, t, sensors):
         """Pos 2, continued: the raised front module extends (the front wheels reach further)."""
         self.odometry = "middle"
-        task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=self.lift_bend(sensors, self.obstacle["lift"]),
+        task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=self.obstacle["lift"],
                     bend_rate=self.s.speeds["lift_rate"], ext_front=self.v.extension_max,
                     ext_rear=self.v.extension_max, front_anchor=False)
         return task, self.extension_settled("front", self.v.extension_max, t, sensors)
@@ -309,7 +313,8 @@ class Controller:
         self.odometry = "middle"
         reach = self.front_length(sensors)
         landing = reach * math.cos(math.asin(min(1.0, o["height"] / reach)))
-        task = Task(wheels={"rear": self.s.speeds["creep"]}, bend=self.lift_bend(sensors, o["lift"]),
+        creep = self.s.speeds["creep"]   # the middle wheels carry most of the weight now: they drive too
+        task = Task(wheels={"middle": creep, "rear": creep}, bend=o["lift"],
                     bend_rate=self.s.speeds["lift_rate"], ext_front=self.v.extension_max,
                     ext_rear=self.v.extension_max)
         return task, self.middle_x + landing - o["wall_x"] >= c["landing_margin"]
@@ -381,18 +386,32 @@ class Controller:
                     ext_rear=self.v.extension_max)
         return task, self.middle_x >= self.obstacle["edge_x"] - self.s.descent["edge_gap"]
 
-    def descent_front_goal(self, sensors) -> float:
+    def descent_front_extension(self) -> float:
+        """Lowered steeply, the front module's nose (its body reaches half its length ahead of the
+        axle) comes below its wheels and drags on the lower surface. The front extends (paper,
+        pos 6) just enough to keep the lowering angle within that limit."""
+        v, d = self.v, self.s.descent
+        half_length, half_height = v.module_length / 2, v.module_height / 2
+        steepest = (math.asin(min(1.0, v.wheel_radius / math.hypot(half_length, half_height)))
+                    - math.atan2(half_height, half_length))
+        reach = (self.obstacle["depth"] - d["front_clearance"]) / math.sin(steepest)
+        return min(max(reach - v.axle_spacing, 0.0), v.extension_max)
+
+    def descent_front_goal(self) -> float:
+        """The bend that puts the front wheels just above the lower surface."""
         d = self.s.descent
-        drop = (self.obstacle["depth"] - d["front_clearance"]) / self.front_length(sensors)
+        drop = (self.obstacle["depth"] - d["front_clearance"]) / (self.v.axle_spacing + self.descent_front_extension())
         return -math.asin(min(1.0, max(0.0, drop)))
 
     def descent_lower_front(self, t, sensors):
-        """Pos 6-7: the front module is lowered until its wheels are just above the lower surface."""
+        """Pos 6-7: the front module extends and is lowered until its wheels are just above the
+        lower surface."""
         self.odometry = "middle"
-        goal = self.descent_front_goal(sensors)
+        goal, extension = self.descent_front_goal(), self.descent_front_extension()
         task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=goal, bend_rate=self.s.speeds["lower_rate"],
-                    ext_rear=self.v.extension_max)
-        return task, self.bend_settled(goal, t, sensors)
+                    ext_front=extension, ext_rear=self.v.extension_max, front_anchor=False)
+        extended = self.extension_settled("front", extension, t, sensors)
+        return task, extended and self.bend_settled(goal, t, sensors)
 
     def descent_over_edge(self, t, sensors):
         """Pos 7: front and middle wheel drives switch on too; over the edge until the middle axle
@@ -403,8 +422,9 @@ class Controller:
         creep = self.s.speeds["creep"]
         rear = self.rear_length(sensors)
         shift = rear * (1.0 - math.cos(math.asin(min(1.0, o["depth"] / rear))))
-        task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=self.descent_front_goal(sensors),
-                    bend_rate=self.s.speeds["lower_rate"], ext_rear=self.v.extension_max)
+        task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=self.descent_front_goal(),
+                    bend_rate=self.s.speeds["lower_rate"], ext_front=self.descent_front_extension(),
+                    ext_rear=self.v.extension_max)
         past = o["edge_x"] + self.v.wheel_radius + d["middle_past_edge"] + shift
         return task, self.middle_x >= past
 
@@ -415,7 +435,8 @@ class Controller:
         self.odometry = "rear"
         pitch = math.asin(min(1.0, o["depth"] / self.rear_length(sensors)))
         task = Task(wheels={"rear": BRAKED}, bend=pitch + tol["level"], bend_rate=self.s.speeds["lower_rate"],
-                    bend_gain=d["bend_gain_drop"], ext_rear=self.v.extension_max)
+                    bend_gain=d["bend_gain_drop"], ext_front=self.descent_front_extension(),
+                    ext_rear=self.v.extension_max)
         return task, sensors["incl_rear_pitch"] <= -pitch + tol["level"]
 
     def descent_rear_down(self, t, sensors):
@@ -425,7 +446,8 @@ class Controller:
         self.odometry = "middle"
         creep = self.s.speeds["creep"]
         task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=-sensors["incl_rear_pitch"],
-                    bend_rate=self.s.speeds["lower_rate"], bend_gain=d["bend_gain_drop"], ext_rear=0.0,
+                    bend_rate=self.s.speeds["lower_rate"], bend_gain=d["bend_gain_drop"],
+                    ext_front=self.descent_front_extension(), ext_rear=0.0,
                     front_anchor=False)
         ground = abs(self.rear_estimate(sensors).H) <= th["ground"]
         level = abs(sensors["incl_rear_pitch"]) <= tol["level"]
