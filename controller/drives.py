@@ -26,7 +26,7 @@ def wheel_group_speed(sensors: Mapping[str, float], group: str) -> float:
 @dataclass
 class Task:
     """What the task generator asks of the drives for one control period."""
-    wheels: dict[str, float | None] = field(default_factory=dict)  # group -> ground speed [m/s]; absent or None: passive
+    wheels: dict[str, float | None] = field(default_factory=dict)  # group -> ground speed [m/s]; None: passive
     bend: float | None = None          # bend angle goal [rad]; None: passive
     bend_rate: float = 0.0             # [rad/s] the goal is approached at this rate
     bend_gain: float = 1.0             # scale of the bend regulator's gains (the descent drops it tenfold)

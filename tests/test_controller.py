@@ -230,8 +230,8 @@ def test_lifting_the_front_measures_the_step_and_sets_the_lift_angle(height):
     assert ctrl.obstacle["height"] == pytest.approx(height, abs=0.01)
     assert ctrl.obstacle["wall_x"] + 0.6 == pytest.approx(2.0, abs=0.01)  # odometry frame
     clearance = ctrl.s.climb["lift_clearance"]
-    assert math.sin(vehicle.bend) * SPACING == pytest.approx(min(height + clearance, SPACING * math.sin(math.radians(75))),
-                                                             abs=0.02)
+    lifted = min(height + clearance, SPACING * math.sin(math.radians(75)))
+    assert math.sin(vehicle.bend) * SPACING == pytest.approx(lifted, abs=0.02)
 
 
 def test_a_step_too_high_ends_in_emergency_stop_while_lifting():
