@@ -335,3 +335,16 @@ def test_emergency_stop_is_final():
     out, _ = run(ctrl, vehicle, 500)
     assert out["mode"] == EMERGENCY_STOP
     assert vehicle.x == pytest.approx(0.6)
+
+
+@pytest.mark.parametrize("depth,extension", [(0.25, 0.0), (0.30, 0.0), (0.50, 0.1708), (0.56, 0.2)])
+def test_descent_extends_the_front_only_as_far_as_its_nose_needs(depth, extension):
+    ctrl = Controller(settings())
+    ctrl.obstacle = {"edge_x": 1.0, "depth": depth}
+    assert ctrl.descent_front_extension() == pytest.approx(extension, abs=1e-3)
+    # lowered to the goal, the nose (half a module ahead of the axle, half its thickness below
+    # the axis) stays above the wheels' lowest point, as far as the extension allows
+    alpha = -ctrl.descent_front_goal()
+    v = PARAMS["vehicle"]
+    nose_below_axle = v["module_length"] / 2 * math.sin(alpha) + v["module_height"] / 2 * math.cos(alpha)
+    assert nose_below_axle <= R + 1e-9 or extension == pytest.approx(EXT_MAX)
