@@ -78,6 +78,7 @@ def test_rest_on_flat_ground_carries_the_weight_without_sinking_or_drifting(flat
     assert abs(out["x"] - start["x"]) < 1e-4
     assert abs(out["z"] - start["z"]) < 1e-4
     assert abs(out["pitch"]) < 1e-4
+    assert not flat.body_contact_on  # the bodies are 0.14 m clear: their contact sets stay empty
     assert max(abs(out[n]) for n in WHEEL_SPEEDS) < 1e-3
 
 
@@ -273,7 +274,9 @@ def test_module_bodies_touch_the_terrain():
     push = dict.fromkeys(WHEEL_TORQUES[4:], 6.0)
     before = run(plant, 1.5, push)
     out = run(plant, 0.5, push)
+    body_contact_on = plant.body_contact_on
     plant.close()
+    assert body_contact_on
     radius = v["module_height"] / 2  # the end sphere, centred on the axis at the wheel height
     end_centre = v["module_length"] / 2 - radius
     expected = wall - end_centre - math.sqrt(radius**2 - (v["wheel_radius"] - height) ** 2)
