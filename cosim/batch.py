@@ -17,6 +17,7 @@ import argparse
 import copy
 import csv
 import ctypes
+import faulthandler
 import hashlib
 import importlib
 import importlib.util
@@ -317,7 +318,7 @@ def execute_run(job: Mapping[str, Any]) -> dict[str, Any]:
     elif "error" in result:
         record.update(outcome=FAULT, error=result["error"])
     else:
-        tail = (out / STDERR_FILE).read_text()[-300:].strip()
+        tail = (out / STDERR_FILE).read_text()[-600:].strip()
         record.update(outcome=FAULT, error=f"the run's process ended with {status} and no result: {tail}")
     if job["obstacles"]:
         first = job["obstacles"][0]
@@ -378,6 +379,7 @@ def _run_job_file(job_path: str) -> int:
     job_path = Path(job_path)
     job = json.loads(job_path.read_text())
     _die_with_parent(job["worker_pid"])
+    faulthandler.enable()  # a crash in native code (Exudyn) leaves its Python stack in the stderr file
     result_path = job_path.parent / RESULT_FILE
     try:
         runner = load_runner(job["runner"])

@@ -8,6 +8,7 @@ it was given, and runners that fail on purpose, one way each."""
 from __future__ import annotations
 
 import csv
+import ctypes
 import io
 import json
 import os
@@ -47,7 +48,7 @@ def misbehave(scenario, coupling, out_dir, progress, plots):
     if friction == 0.3:
         time.sleep(60)                              # hangs past the wall limit
     elif friction == 0.4:
-        os.kill(os.getpid(), signal.SIGKILL)        # the run's process dies
+        ctypes.string_at(0)                         # the run's process crashes in native code
     elif friction == 0.5:
         raise ValueError("bad number")              # the run raises
     elif friction == 0.6:
@@ -167,7 +168,8 @@ def test_faults_are_recorded_and_never_stop_the_other_runs(tmp_path):
     assert time.perf_counter() - start < 40
     by_friction = {r["values"]["terrain.friction"]: r for r in records}
     assert "hung: killed after the wall limit of 4.0 s" in by_friction[0.3]["error"]
-    assert "signal SIGKILL" in by_friction[0.4]["error"]
+    crash = by_friction[0.4]["error"]
+    assert "signal SIGSEGV" in crash and "Segmentation fault" in crash and "in misbehave" in crash
     assert by_friction[0.5]["error"] == "ValueError: bad number"
     assert "KilledWorker" in by_friction[0.6]["error"]
     assert [by_friction[f]["outcome"] for f in (0.3, 0.4, 0.5, 0.6)] == [FAULT] * 4
