@@ -87,7 +87,7 @@ class Plant:
         self._solver = None
         self._implicit = solver["integrator"] == "GeneralizedAlpha"
         self.rescued_steps = 0  # exchange steps the explicit rescue integrated
-        self.body_contact_on = False  # the module bodies' contact sets are filled
+        self._body_contact_modules = (False,) * len(m.MODULES)  # whose body spheres are in contact sets
         self._commands = np.zeros(len(COMMAND_NAMES))
         self._steps_done = 0
         self._closed = False
@@ -128,13 +128,19 @@ class Plant:
         self._steps_done += steps
         self._outputs = self._measure()
 
+    @property
+    def body_contact_on(self) -> bool:
+        """Whether any module's body spheres are in the contact computation."""
+        return any(self._body_contact_modules)
+
     def _gate_body_contact(self, dt: float) -> None:
         """Body spheres cost a tree-marker update each per right-hand side and per contact
-        search: fill the body contact sets only while a body sphere is near the terrain (as last
-        measured), and empty them again once every one is clear. The system is assembled again
-        and the implicit solver restarts from the current state, as after a rescue."""
-        near = bool(self._body_clearance < BODY_CONTACT_MARGIN + 2 * self._body_speed * dt)
-        if near == self.body_contact_on:
+        search: a module's body spheres are in the contact sets only while one of them is near
+        the terrain (as last measured). When that changes, the system is assembled again and
+        the implicit solver restarts from the current state, as after a rescue."""
+        reach = BODY_CONTACT_MARGIN + 2 * self._body_speed * dt
+        near = tuple(bool(clearance < reach) for clearance in self._body_clearances)
+        if near == self._body_contact_modules:
             return
         state = self._mbs.systemData.GetSystemState()
         if self._solver is not None:
@@ -144,7 +150,7 @@ class Plant:
         self._mbs.Assemble()  # resets the state to the initial one: put the current one back
         for configuration in (exu.ConfigurationType.Initial, exu.ConfigurationType.Current):
             self._mbs.systemData.SetSystemState(state, configuration)
-        self.body_contact_on = near
+        self._body_contact_modules = near
 
     def _body_points(self, axles: np.ndarray, rotations: np.ndarray) -> np.ndarray:
         """x-z centres of the body spheres, module by module."""
@@ -286,7 +292,9 @@ class Plant:
 
         body = self._body_points(axles, rotations)
         body_ahead = self._body_points(axles_ahead, rotations_ahead)
-        self._body_clearance = self._profile.clearance(body) - self._model.body_radius
+        # each module's clearance: its body spheres are consecutive in body
+        distances = self._profile.distances(body).reshape(len(m.MODULES), -1)
+        self._body_clearances = distances.min(axis=1) - self._model.body_radius
         self._body_speed = float(np.max(np.hypot(*(body_ahead - body).T))) / eps
 
         values = sensor_values + truth_values

@@ -61,10 +61,10 @@ class Profile:
         s = np.clip((rel_x * self.delta[:, 0] + rel_z * self.delta[:, 1]) / self.length_sq, 0.0, 1.0)
         return s, rel_x - s * self.delta[:, 0], rel_z - s * self.delta[:, 1]
 
-    def clearance(self, points: np.ndarray) -> float:
-        """Smallest distance from any of the points (n, 2) to the profile."""
+    def distances(self, points: np.ndarray) -> np.ndarray:
+        """Distance from each point (n, 2) to the profile."""
         _, offset_x, offset_z = self._closest(points)
-        return float(np.sqrt((offset_x * offset_x + offset_z * offset_z).min()))
+        return np.sqrt((offset_x * offset_x + offset_z * offset_z).min(axis=1))
 
     def normal_forces(self, centres: np.ndarray, velocities: np.ndarray, radius: float,
                       stiffness: float, damping: float) -> np.ndarray:
