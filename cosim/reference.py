@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import datetime as _dt
 import json
 import sys
 import tempfile
@@ -91,7 +90,6 @@ def update_references(names: Sequence[str] | None = None, cases_file: str | Path
             "sim_time": summary["sim_time"],
             "versions": {**summary.get("versions", {}), "code": code_version()},
             "command": f"python -m cosim reference update {name}",
-            "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
             "tolerances": case["tolerances"],
         }
         (out_dir / f"{name}.json").write_text(json.dumps(meta, indent=2) + "\n")
