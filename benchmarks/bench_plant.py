@@ -42,10 +42,11 @@ def make_plant(step_size: float) -> Plant:
 def stepped(step_size: float) -> tuple:
     """Wall time, simulated time, final x, the number of explicitly rescued exchange steps and
     of exchange steps with the body contact switched on, the wall time after each exchange step,
-    and the process's CPU time (what the run got of a core shared with others)."""
+    the process's CPU time (what the run got of a core shared with others), and the CPU time
+    after each exchange step."""
     plant = make_plant(step_size)
     body_steps = 0
-    walls = []
+    walls, cpus = [], []
     start, cpu_start = time.perf_counter(), time.process_time()
     for _ in range(round(SIM_TIME / EXCHANGE_STEP)):
         plant.set_inputs({})
@@ -53,8 +54,8 @@ def stepped(step_size: float) -> tuple:
         plant.outputs()
         body_steps += plant.body_contact_on
         walls.append(time.perf_counter() - start)
-    cpu = time.process_time() - cpu_start
-    result = (walls[-1], plant.time, plant.outputs()["x"], plant.rescued_steps, body_steps, walls, cpu)
+        cpus.append(time.process_time() - cpu_start)
+    result = (walls[-1], plant.time, plant.outputs()["x"], plant.rescued_steps, body_steps, walls, cpus[-1], cpus)
     plant.close()
     return result
 
@@ -77,7 +78,7 @@ def uninterrupted(step_size: float) -> tuple:
     x = float(plant._mbs.systemData.GetODE2Coordinates()[0])
     reached = solver.it.currentTime
     plant.close()
-    return wall, reached, x, 0, 0, [], cpu
+    return wall, reached, x, 0, 0, [], cpu, []
 
 
 def main() -> None:
@@ -88,10 +89,10 @@ def main() -> None:
     print(f"plant benchmark: {SIM_TIME:.0f} s over a 0.1 m step, GeneralizedAlpha, medians of {args.repeats}")
     print("RTF = simulated s per wall s over the whole run; 'same span' = RTF of the 10 ms stepping "
           "over the span the uninterrupted solve reached (it stops where Newton fails for good), "
-          "and the overhead compares those two; 'CPU' columns use the process's CPU time instead of the "
-          "wall time (the machine's cores are shared: CPU/wall shows the share the run got)")
+          "and the overhead compares those two; 'CPU' columns are the same with the process's CPU time "
+          "instead of the wall time (the machine's cores are shared: CPU/wall shows the share the run got)")
     print(f"{'step [s]':>9} {'RTF 10 ms':>10} {'same span':>10} {'RTF solve':>10} {'overhead':>9} "
-          f"{'CPU 10 ms':>10} {'CPU solve':>10} {'CPU/wall':>9} "
+          f"{'CPU 10 ms':>10} {'CPU span':>9} {'CPU solve':>10} {'CPU over':>9} {'CPU/wall':>9} "
           f"{'reached':>8} {'reached':>8} {'x 10 ms':>8} {'x solve':>8} {'rescued':>8} {'body on':>8}")
     for step_size in (float(s) for s in args.step_sizes.split(",")):
         chunked = [stepped(step_size) for _ in range(args.repeats)]
@@ -104,8 +105,10 @@ def main() -> None:
         cpu_chunked = statistics.median(r[1] / r[6] for r in chunked)
         cpu_whole = statistics.median(r[1] / r[6] for r in whole)
         cpu_share = statistics.median(r[6] / r[0] for r in chunked + whole)
+        cpu_span = statistics.median((index + 1) * EXCHANGE_STEP / r[7][index] for r in chunked)
         print(f"{step_size:>9.4f} {rtf_chunked:>10.2f} {rtf_span:>10.2f} {rtf_whole:>10.2f} "
-              f"{rtf_whole / rtf_span - 1:>+9.0%} {cpu_chunked:>10.2f} {cpu_whole:>10.2f} {cpu_share:>9.2f} "
+              f"{rtf_whole / rtf_span - 1:>+9.0%} {cpu_chunked:>10.2f} {cpu_span:>9.2f} {cpu_whole:>10.2f} "
+              f"{cpu_whole / cpu_span - 1:>+9.0%} {cpu_share:>9.2f} "
               f"{chunked[0][1]:>8.2f} {whole[0][1]:>8.2f} {chunked[0][2]:>8.3f} {whole[0][2]:>8.3f} "
               f"{chunked[0][3]:>8d} {chunked[0][4]:>8d}")
 
