@@ -17,8 +17,8 @@ from .terrain import Profile
 DIVERGED = 1e4
 # Relative tolerance for dt being a whole number of integrator steps.
 STEP_TOLERANCE = 1e-9
-# The module bodies' contact is computed only while a body sphere is closer to the terrain than
-# this plus twice the distance the fastest sphere moves in an exchange step [m].
+# A module's body contact is computed only while one of its body spheres is closer to the
+# terrain than this plus twice the distance the fastest sphere moves in an exchange step [m].
 BODY_CONTACT_MARGIN = 0.03
 
 
