@@ -134,7 +134,7 @@ def test_regenerating_a_reference_twice_writes_the_same_two_files(tmp_path):
 # ---------------------------------------------------------------------------------------------
 # Runs against the references
 
-@pytest.mark.parametrize("name", case_params())
+@pytest.mark.parametrize("name", list(case_params()))
 def test_a_case_run_again_stays_inside_its_reference_tubes(name, tmp_path):
     case = CASES[name]
     comparison, summary, message = run_against(name, REPO_ROOT / case["scenario"], case["coupling"], tmp_path)
