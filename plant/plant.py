@@ -13,8 +13,10 @@ from interface.signals import COMMAND_NAMES, GROUND_TRUTH_NAMES, PLANT_OUTPUTS, 
 from . import model as m
 from .terrain import Profile
 
-# A coordinate beyond this [m or rad] means the solver has diverged.
+# A coordinate beyond this [m or rad], or the base moving faster than this [m/s] (the vehicle
+# cruises at 0.3 m/s; no drive or fall here comes near it), means the solver has diverged.
 DIVERGED = 1e4
+DIVERGED_SPEED = 20.0
 # Relative tolerance for dt being a whole number of integrator steps.
 STEP_TOLERANCE = 1e-9
 # A module's body contact is computed only while one of its body spheres is closer to the
@@ -166,7 +168,9 @@ class Plant:
         except Exception:  # Exudyn raises RuntimeError or SystemError when a step fails
             return False
         q = self._coordinates()
-        return bool(success) and bool(np.all(np.isfinite(q))) and float(np.max(np.abs(q[:3]))) < DIVERGED
+        base_speed = np.linalg.norm(np.asarray(self._mbs.systemData.GetODE2Coordinates_t())[:3])
+        return (bool(success) and bool(np.all(np.isfinite(q))) and float(np.max(np.abs(q[:3]))) < DIVERGED
+                and base_speed < DIVERGED_SPEED)
 
     def _rescue(self, start_state: list, start_time: float, end_time: float) -> None:
         """Repeat an exchange step whose implicit Newton iteration failed even at the smallest

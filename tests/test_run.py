@@ -92,3 +92,21 @@ def test_a_mismatched_swap_is_refused_before_the_first_step_listing_every_mismat
                             capture_output=True, text=True, cwd=REPO_ROOT)
     assert result.returncode == 2
     assert "Traceback" not in result.stderr and "controller" in result.stderr and "wheel_torque_1" in result.stderr
+
+
+# RK44 at 10 ms is far past its stability limit on this contact (exudyn-notes: it diverged at 3 ms).
+DIVERGING = {**SHORT_CLIMB, "name": "diverging", "solver": {"integrator": "RK44", "step_size": 0.01}}
+
+
+@pytest.mark.parametrize("coupling", ["standalone", "cosim"])
+def test_a_solver_that_diverges_mid_run_is_a_fault_that_keeps_every_row(tmp_path, coupling):
+    summary = run_scenario(DIVERGING, coupling=coupling, out_dir=tmp_path, plots=False)
+    assert summary["outcome"] == "fault"
+    assert "diverged" in summary["reason"] and "t = " in summary["reason"]
+    if coupling == "cosim":
+        assert "plant" in summary["reason"]
+    rows = read_trajectory(tmp_path / "trajectory.csv")
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert on_disk["outcome"] == "fault" and len(rows) >= 2
+    assert rows["time"][-1] == pytest.approx(summary["sim_time"])
+    assert np.all(np.abs(rows["x"]) < 100)  # the kept rows are the physical ones before the blow-up
