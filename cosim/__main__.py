@@ -1,3 +1,4 @@
 from .cli import main
+from .master import exit_without_teardown
 
-raise SystemExit(main())
+exit_without_teardown(main())
