@@ -11,8 +11,10 @@ from typing import Any
 
 import tomli_w
 
+from controller import Controller, load_settings
+from controller.baseline import BaselineController
 from interface.config import REPO_ROOT, ConfigError, parse_toml
-from interface.scenario import Scenario, scenario_from_dict
+from interface.scenario import scenario_from_dict
 from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, GROUND_TRUTH_NAMES, MODES, SENSOR_NAMES
 
 from .outcome import OutcomeMonitor
@@ -22,7 +24,8 @@ from .trajectory import TrajectoryWriter, read_trajectory
 
 COLUMNS = (*SENSOR_NAMES, *COMMAND_NAMES, *GROUND_TRUTH_NAMES, *DIAGNOSTIC_NAMES)
 COUPLINGS = ("cosim", "standalone")
-CONTROLLERS = ("situational", "baseline")
+CONTROLLER_CLASSES = {"situational": Controller, "baseline": BaselineController}
+CONTROLLERS = tuple(CONTROLLER_CLASSES)
 SUCCESS = ("completed", "emergency_stop")
 
 
@@ -41,7 +44,8 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
         raise ConfigError("run", "controller", f"expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
     text, source = scenario_text(scenario)
     scn = scenario_from_dict(parse_toml(text, source), source=source)
-    settings, ctrl = _make_controller(scn, controller)
+    # read before anything runs: a bad [controller] table fails here, naming the scenario
+    settings = load_settings(scn.params, scn.speed, overrides=scn.controller, overrides_source=scn.source)
     out = Path(out_dir) if out_dir is not None else default_out_dir(scn.name)
     out.mkdir(parents=True, exist_ok=True)
 
@@ -61,7 +65,7 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
         try:
             if coupling == "standalone":
                 from .standalone import simulate_standalone
-                simulate_standalone(scn, ctrl, settings.period, on_row)
+                simulate_standalone(scn, CONTROLLER_CLASSES[controller](settings), settings.period, on_row)
             else:
                 from .cosim_run import simulate_cosim
                 master = simulate_cosim(text, scn.end_time, settings.period, controller, out, on_row, fmu_overrides)
@@ -109,15 +113,6 @@ def scenario_text(scenario: str | Path | Mapping[str, Any]) -> tuple[str, str]:
         return path.read_text(encoding="utf-8"), str(path)
     except OSError as error:
         raise ConfigError(path, None, f"cannot be read: {error.strerror}") from None
-
-
-def _make_controller(scn: Scenario, kind: str):
-    from controller import Controller, load_settings
-    settings = load_settings(scn.params, scn.speed, overrides=scn.controller, overrides_source=scn.source)
-    if kind == "baseline":
-        from controller.baseline import BaselineController
-        return settings, BaselineController(settings)
-    return settings, Controller(settings)
 
 
 def vehicle_mass(vehicle: Mapping[str, Any]) -> float:
