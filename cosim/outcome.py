@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
-from interface.signals import MODES
+from interface.signals import MODES, mode_name
 
 EMERGENCY_STOP = MODES.index("emergency_stop")
 # Past these the vehicle has tipped over: it cannot right itself with its drives.
@@ -33,7 +33,7 @@ class OutcomeMonitor:
         self.max_abs_pitch = max(self.max_abs_pitch, abs(pitch))
         self.max_abs_roll = max(self.max_abs_roll, abs(roll))
         mode = int(signals.get("mode", 0))
-        name = MODES[mode] if 0 <= mode < len(MODES) else f"mode_{mode}"
+        name = mode_name(mode)
         if name not in self.modes_visited:
             self.modes_visited.append(name)
         speed = 0.0

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Circle, Polygon  # noqa: E402
 
-from interface.signals import MODES  # noqa: E402
+from interface.signals import MODES, mode_name  # noqa: E402
 
 MODE_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:red")
 
@@ -62,9 +62,8 @@ def filmstrip(path: str | Path, traj: np.ndarray, profile: np.ndarray, vehicle: 
         ax.set_xlim(centre_x - 1.6, centre_x + 1.8)
         ax.set_ylim(min(profile[:, 1].min(), row["z"] - 1.0) - 0.1, row["z"] + 1.2)
         ax.set_aspect("equal")
-        name = MODES[mode] if 0 <= mode < len(MODES) else str(mode)
         stage = int(row["stage"]) if "stage" in traj.dtype.names else 0
-        ax.set_title(f"t = {row['time']:.1f} s  {name} / {stage}", fontsize=9, color=colour)
+        ax.set_title(f"t = {row['time']:.1f} s  {mode_name(mode)} / {stage}", fontsize=9, color=colour)
         ax.tick_params(labelsize=7)
     for ax in list(axes.flat)[len(picks):]:
         ax.axis("off")

@@ -15,7 +15,7 @@ from controller import Controller, load_settings
 from controller.baseline import BaselineController
 from interface.config import REPO_ROOT, ConfigError, parse_toml
 from interface.scenario import scenario_from_dict
-from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, GROUND_TRUTH_NAMES, MODES, SENSOR_NAMES
+from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, GROUND_TRUTH_NAMES, SENSOR_NAMES, mode_name
 
 from .outcome import OutcomeMonitor
 from .plots import filmstrip, signal_plot
@@ -59,7 +59,7 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
             writer.write(t, row)
             last["t"], last["x_rear"] = t, row["x_rear"]
             outcome = monitor.update(t, row)
-            bar.update(t, f"x_rear = {row['x_rear']:6.2f} m  {MODES[int(row['mode'])] if 0 <= row['mode'] < len(MODES) else row['mode']}")
+            bar.update(t, lambda: f"x_rear = {row['x_rear']:6.2f} m  {mode_name(row['mode'])}")
             return outcome is not None
 
         try:

@@ -9,12 +9,11 @@ returns over the next step. Parameters: the scenario (TOML text of a scenario fi
 from pythonfmu import Fmi2Causality, Fmi2Slave
 
 from controller import Controller as SituationalController, load_settings
-from fmu_ports import bundled_or_given, hold_namespace, register_parameter, register_signals, store
+from fmu_ports import BUNDLED_VEHICLE, bundled_or_given, hold_namespace, register_parameter, register_signals, store
 from interface.config import parse_toml
 from interface.scenario import scenario_from_dict
 from interface.signals import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
 
-BUNDLED_VEHICLE = "vehicles/reference.toml"
 BUNDLED_SETTINGS = "controllers/situational.toml"
 SCENARIO_SOURCE = "controller FMU parameter 'scenario'"
 

@@ -30,6 +30,9 @@ def register_parameter(slave, name: str, description: str, kind=String) -> None:
                                  description=description))
 
 
+BUNDLED_VEHICLE = "vehicles/reference.toml"  # inside every project FMU's resources
+
+
 def bundled_or_given(given: str, resources: str, bundled: str) -> Path:
     """The file a path parameter names, or the one bundled in the FMU resources when it is empty."""
     return Path(given).expanduser().resolve() if given else Path(resources) / bundled

@@ -7,13 +7,12 @@ vehicle), and solver settings that override the files' [solver] table when set.
 """
 from pythonfmu import Fmi2Causality, Fmi2Slave, Real
 
-from fmu_ports import bundled_or_given, hold_namespace, register_parameter, register_signals, store
+from fmu_ports import BUNDLED_VEHICLE, bundled_or_given, hold_namespace, register_parameter, register_signals, store
 from interface.config import parse_toml
 from interface.scenario import scenario_from_dict
 from interface.signals import PLANT_INPUTS, PLANT_OUTPUTS
 from plant import Plant as VehiclePlant
 
-BUNDLED_VEHICLE = "vehicles/reference.toml"
 SCENARIO_SOURCE = "plant FMU parameter 'scenario'"
 
 hold_namespace(globals())  # see fmu_ports

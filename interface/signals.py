@@ -74,6 +74,12 @@ DIAGNOSTICS: tuple[Signal, ...] = (
 
 MODES: tuple[str, ...] = ("nominal", "step_climb", "step_descent", "ditch_crossing", "emergency_stop")
 
+
+def mode_name(mode: float) -> str:
+    """The name of a `mode` signal's value (as a trajectory holds it, maybe a float)."""
+    index = int(mode)
+    return MODES[index] if 0 <= index < len(MODES) else f"mode_{index}"
+
 PLANT_INPUTS = COMMANDS
 PLANT_OUTPUTS = SENSORS + GROUND_TRUTH
 CONTROLLER_INPUTS = SENSORS
