@@ -17,6 +17,7 @@ import numpy as np
 from interface.scenario import scenario_from_dict
 from plant import Plant
 from plant import model as plant_model
+from plant.exudyn_build import BUILD
 
 SIM_TIME = 20.0
 EXCHANGE_STEP = 0.01
@@ -86,7 +87,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--step-sizes", default="0.0025,0.01")
     args = parser.parse_args()
-    print(f"plant benchmark: {SIM_TIME:.0f} s over a 0.1 m step, GeneralizedAlpha, medians of {args.repeats}")
+    print(f"plant benchmark: {SIM_TIME:.0f} s over a 0.1 m step, GeneralizedAlpha, medians of {args.repeats}, "
+          f"Exudyn build {BUILD} (EXUDYN_MODULE=regular for the range-checked one)")
     print("RTF = simulated s per wall s over the whole run; 'same span' = RTF of the 10 ms stepping "
           "over the span the uninterrupted solve reached (it stops where Newton fails for good), "
           "and the overhead compares those two; 'CPU' columns are the same with the process's CPU time "

@@ -14,10 +14,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import exudyn as exu
-import exudyn.itemInterface as eii
 import numpy as np
 
+from .exudyn_build import eii, exu
 from .terrain import HALF_WIDTH, Profile, contact_mesh
 
 MIDDLE, BEND, FRONT, REAR = 5, 6, 7, 8

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import math
 
-import exudyn as exu
 import numpy as np
 
 from interface.config import ConfigError
@@ -11,6 +10,7 @@ from interface.scenario import Scenario
 from interface.signals import COMMAND_NAMES, GROUND_TRUTH_NAMES, PLANT_OUTPUTS, SENSOR_NAMES
 
 from . import model as m
+from .exudyn_build import exu
 from .terrain import Profile
 
 # A coordinate beyond this [m or rad], or the base moving faster than this [m/s] (the vehicle

@@ -2,12 +2,17 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from interface.config import ConfigError
+from interface.config import REPO_ROOT, ConfigError
 from interface.scenario import scenario_from_dict
 from interface.signals import COMMAND_NAMES, PLANT_OUTPUTS
 from plant import Plant
@@ -358,3 +363,33 @@ def test_kinematics_of_the_outputs_match_exudyns_own(flat):
     assert abs(axis[0] * arm[1] - axis[1] * arm[0]) < 1e-9
     assert np.hypot(*arm) == pytest.approx(0.6 + out["ext_front"], abs=1e-9)
     assert centres[2, 0] - centres[4, 0] == pytest.approx((0.6 + out["ext_rear"]) * math.cos(out["pitch"]), abs=1e-9)
+
+
+_BUILD_RUN = """
+import json, sys
+from plant import Plant
+from plant.exudyn_build import BUILD
+sys.path.insert(0, "tests")
+from test_plant import _scripted_run
+print(json.dumps({"build": BUILD, "fast_asked": getattr(sys, "exudynFast", None),
+                  "trace": _scripted_run("step", 0.0025).tolist()}))
+"""
+
+
+def _run_in_build(module: str | None) -> dict:
+    env = {k: v for k, v in os.environ.items() if k != "EXUDYN_MODULE"}
+    if module:
+        env["EXUDYN_MODULE"] = module
+    done = subprocess.run([sys.executable, "-c", _BUILD_RUN], cwd=REPO_ROOT, env=env, capture_output=True,
+                          text=True, timeout=300, check=True)
+    return json.loads(done.stdout.splitlines()[-1])  # the last line: Exudyn may print notes before it
+
+
+def test_plant_runs_exudyns_unchecked_build_by_default_and_it_agrees_with_the_checked_one():
+    default, regular = _run_in_build(None), _run_in_build("regular")
+    assert default["fast_asked"] is True
+    has_avx2 = "avx2" in Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").exists() else False
+    assert default["build"] == ("exudynCPPfast" if has_avx2 else "exudynCPP")
+    assert regular["build"] == "exudynCPP" and regular["fast_asked"] is None
+    # a step climb with two impacts: only the rounding differs
+    np.testing.assert_allclose(default["trace"], regular["trace"], rtol=0, atol=1e-9)

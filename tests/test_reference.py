@@ -24,7 +24,7 @@ from interface.config import REPO_ROOT, load_toml
 from interface.scenario import Scenario, load_scenario
 from interface.signals import MODES
 
-pytest.importorskip("exudyn")
+pytest.importorskip("plant.exudyn_build")  # the plant chooses the Exudyn build
 
 CASES = load_cases()
 COMPARED = ("x", "z", "pitch", "bend_angle", "ext_front", "ext_rear", "mode")
