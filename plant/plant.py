@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import operator
 
 import exudyn as exu
 import numpy as np
@@ -22,44 +23,67 @@ STEP_TOLERANCE = 1e-9
 # A module's body contact is computed only while one of its body spheres is closer to the
 # terrain than this plus twice the distance the fastest sphere moves in an exchange step [m].
 BODY_CONTACT_MARGIN = 0.03
+OUTPUT_NAMES = SENSOR_NAMES + GROUND_TRUTH_NAMES  # the order _measure computes them in
+assert len(OUTPUT_NAMES) == len(PLANT_OUTPUTS)
+WHEEL_SPEEDS = operator.itemgetter(*m.WHEELS)  # from the coordinate velocities
 
 
 class PlantError(RuntimeError):
     """The simulation cannot go on (the solver diverged or failed); says at what time."""
 
 
-def pitch_roll(rotation: np.ndarray) -> tuple[float, float]:
-    """Pitch (nose up > 0) and roll (right side down > 0) of a body frame, as a two-axis
-    inclinometer measures them against gravity."""
-    axis = rotation[:, 0]
-    return math.atan2(axis[2], math.hypot(axis[0], axis[1])), math.atan2(rotation[2, 1], rotation[2, 2])
+def pitch_roll(rotation) -> tuple[float, float]:
+    """Pitch (nose up > 0) and roll (right side down > 0) of a body frame (rotation matrix,
+    rows indexable as rotation[i][j]), as a two-axis inclinometer measures them against gravity."""
+    return (math.atan2(rotation[2][0], math.hypot(rotation[0][0], rotation[1][0])),
+            math.atan2(rotation[2][1], rotation[2][2]))
 
 
 class Kinematics:
     """Poses of the modules and wheel centres from the tree's joint coordinates (the same
-    chain as plant.model builds), in closed form: this runs twice per exchange step."""
+    chain as plant.model builds), in closed form: this runs twice per exchange step, so on
+    plain floats (numpy costs more than it saves on 3-vectors)."""
 
     def __init__(self, vehicle: dict):
         self.spacing = vehicle["axle_spacing"]
-        self.wheel_sides = vehicle["track"] / 2.0 * np.array([1.0, -1.0] * 3)  # left (+y) first
+        self.half_track = vehicle["track"] / 2.0
 
-    def poses(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Axle centres (3, 3) and rotations (3, 3, 3) of front, middle, rear module; wheel
-        centres (6, 3)."""
+    def frames(self, q) -> tuple[list, list]:
+        """Axle centres [x, y, z] and rotations (rows) of front, middle, rear module, as
+        floats, from the joint coordinates q (any sequence of floats)."""
         cz, sz = math.cos(q[3]), math.sin(q[3])
         cy, sy = math.cos(q[4]), math.sin(q[4])
         cx, sx = math.cos(q[5]), math.sin(q[5])
-        r_mid = np.array([[cz * cy, cz * sy * sx - sz * cx, cz * sy * cx + sz * sx],   # Rz Ry Rx
-                          [sz * cy, sz * sy * sx + cz * cx, sz * sy * cx - cz * sx],
-                          [-sy, cy * sx, cy * cx]])
+        cz_sy, sz_sy = cz * sy, sz * sy
+        r_mid = [[cz * cy, cz_sy * sx - sz * cx, cz_sy * cx + sz * sx],   # Rz Ry Rx
+                 [sz * cy, sz_sy * sx + cz * cx, sz_sy * cx - cz * sx],
+                 [-sy, cy * sx, cy * cx]]
         cb, sb = math.cos(q[m.BEND]), math.sin(q[m.BEND])
-        r_front = r_mid @ np.array([[cb, 0.0, sb], [0.0, 1.0, 0.0], [-sb, 0.0, cb]])
-        middle = q[:3]
-        axles = np.array([middle + r_front[:, 0] * (self.spacing + q[m.FRONT]), middle,
-                          middle + r_mid[:, 0] * (q[m.REAR] - self.spacing)])
-        rotations = np.array([r_front, r_mid, r_mid])
-        wheels = np.repeat(axles, 2, axis=0) + self.wheel_sides[:, None] * np.repeat(rotations[:, :, 1], 2, axis=0)
-        return axles, rotations, wheels
+        # the front module's axis, r_mid Ry(bend) e_x, through numpy's product, which fuses
+        # multiply-adds: the point velocities are position differences over 1e-6, so the
+        # last bit of the front axle's position shows in its wheels' damping forces
+        front_axis = np.dot(np.array(r_mid), np.array([cb, 0.0, -sb])).tolist()
+        r_front = [[axis, row[1], row[0] * sb + row[2] * cb] for axis, row in zip(front_axis, r_mid)]
+        x, y, z = q[0], q[1], q[2]
+        front_reach, rear_reach = self.spacing + q[m.FRONT], q[m.REAR] - self.spacing
+        axles = [[x + front_axis[0] * front_reach, y + front_axis[1] * front_reach, z + front_axis[2] * front_reach],
+                 [x, y, z],
+                 [x + r_mid[0][0] * rear_reach, y + r_mid[1][0] * rear_reach, z + r_mid[2][0] * rear_reach]]
+        return axles, [r_front, r_mid, r_mid]
+
+    def wheel_centres(self, axles: list, rotations: list) -> list:
+        """Wheel centres (x, z) in wheel order (left, +y, before right on each axle)."""
+        centres = []
+        for (x, _, z), rotation in zip(axles, rotations):
+            across_x, across_z = self.half_track * rotation[0][1], self.half_track * rotation[2][1]
+            centres += [(x + across_x, z + across_z), (x - across_x, z - across_z)]
+        return centres
+
+    def poses(self, q) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Axle centres (3, 3) and rotations (3, 3, 3) of front, middle, rear module; wheel
+        centres x-z (6, 2)."""
+        axles, rotations = self.frames(q)
+        return np.array(axles), np.array(rotations), np.array(self.wheel_centres(axles, rotations))
 
 
 class Plant:
@@ -74,16 +98,17 @@ class Plant:
         self._profile = Profile(self._profile_points)
         self._kinematics = Kinematics(vehicle)
         # rangefinders 1-3: module (front, front, rear), mount along its axis, beam in its frame
-        self._range_modules = np.array([0, 0, 2])
-        self._range_mounts = np.array([sensors[f"range_{i}_mount_x"] for i in (1, 2, 3)])
         angles = np.radians([sensors[f"range_{i}_angle_deg"] for i in (1, 2, 3)])
-        self._range_beams = np.stack([np.cos(angles), np.zeros(3), -np.sin(angles)], axis=1)
+        # (module, mount, beam x, beam z) per rangefinder, as floats for _measure
+        self._rangefinders = list(zip((0, 0, 2), [sensors[f"range_{i}_mount_x"] for i in (1, 2, 3)],
+                                      np.cos(angles).tolist(), (-np.sin(angles)).tolist()))
         self._rng = np.random.default_rng(sensors["seed"])
         self._step = solver["step_size"]
 
         self._container = exu.SystemContainer()
         self._mbs = self._container.AddSystem()
         self._model = m.build(self._mbs, scenario.params, self._profile_points, scenario.friction)
+        self._body_spheres = self._model.body_spheres.tolist()
         self._mbs.Assemble()
         self._settings = self._simulation_settings()
         self._solver = None
@@ -154,11 +179,24 @@ class Plant:
             self._mbs.systemData.SetSystemState(state, configuration)
         self._body_contact_modules = near
 
-    def _body_points(self, axles: np.ndarray, rotations: np.ndarray) -> np.ndarray:
-        """x-z centres of the body spheres, module by module."""
-        along = self._model.body_spheres
-        points = axles[:, None, [0, 2]] + along[None, :, None] * rotations[:, None, [0, 2], 0]
-        return points.reshape(-1, 2)
+    def _body_clearances_and_speed(self, axles: list, rotations: list, axles_ahead: list, rotations_ahead: list,
+                                   eps: float) -> tuple[list, float]:
+        """Each module's clearance (its body spheres' nearest distance to the terrain, less
+        their radius) and the speed of the fastest body sphere, from the frames now and eps
+        along the velocity."""
+        spheres, radius = self._body_spheres, self._model.body_radius
+        clearances, step_sq = [], 0.0
+        for (x, _, z), rotation, (x_ahead, _, z_ahead), rotation_ahead in zip(axles, rotations, axles_ahead,
+                                                                            rotations_ahead):
+            axis_x, axis_z = rotation[0][0], rotation[2][0]
+            clearances.append(self._profile.distance([(x + along * axis_x, z + along * axis_z)
+                                                      for along in spheres]) - radius)
+            # a module's point velocities are affine along its axis: an end sphere is its fastest
+            for along in (spheres[0], spheres[-1]):
+                step_x = (x_ahead + along * rotation_ahead[0][0]) - (x + along * axis_x)
+                step_z = (z_ahead + along * rotation_ahead[2][0]) - (z + along * axis_z)
+                step_sq = max(step_sq, step_x * step_x + step_z * step_z)
+        return clearances, math.sqrt(step_sq) / eps
 
     def _solve(self, solver, settings: exu.SimulationSettings, start_time: float, end_time: float) -> bool:
         # SolveSteps runs (it.endTime - it.startTime) / step size steps from the current state
@@ -201,7 +239,7 @@ class Plant:
         corners = np.array([[-half_length, 0, -half_height], [half_length, 0, -half_height],
                             [half_length, 0, half_height], [-half_length, 0, half_height]])
         modules = [(axle + corners @ rot.T)[:, [0, 2]] for axle, rot in zip(axles, rotations)]
-        return {"wheel_centres": wheels[:, [0, 2]], "wheel_radius": self._vehicle["wheel_radius"],
+        return {"wheel_centres": wheels, "wheel_radius": self._vehicle["wheel_radius"],
                 "modules": modules, "profile": self._profile_points.copy()}
 
     def close(self) -> None:
@@ -260,48 +298,51 @@ class Plant:
     def _measure(self) -> dict[str, float]:
         """Every output at the current state; noise and dropout drawn once per sample. Also
         what the body-contact gate needs for the next exchange step."""
-        q = self._coordinates()
-        q_t = np.asarray(self._mbs.systemData.GetODE2Coordinates_t())
-        axles, rotations, wheels = self._kinematics.poses(q)
+        q_array = self._coordinates()
+        q_t_array = np.asarray(self._mbs.systemData.GetODE2Coordinates_t())
         eps = 1e-6  # point velocities as a directional derivative of the kinematics
-        axles_ahead, rotations_ahead, wheels_ahead = self._kinematics.poses(q + eps * q_t)
+        q, q_t, q_ahead = q_array.tolist(), q_t_array.tolist(), (q_array + eps * q_t_array).tolist()
+        axles, rotations = self._kinematics.frames(q)
+        axles_ahead, rotations_ahead = self._kinematics.frames(q_ahead)
         s = self._sensors
+        range_max = s["range_max"]
 
-        modules = self._range_modules
-        origins = (axles[modules] + self._range_mounts[:, None] * rotations[modules, :, 0])[:, [0, 2]]
-        directions = np.einsum("nij,nj->ni", rotations[modules], self._range_beams)[:, [0, 2]]
-        ranges = self._profile.ray_casts(origins, directions, s["range_max"])
+        ranges = []
+        for module, mount, beam_x, beam_z in self._rangefinders:
+            axle, rotation = axles[module], rotations[module]
+            ranges.append(self._profile.ray_cast(
+                axle[0] + mount * rotation[0][0], axle[2] + mount * rotation[2][0],
+                rotation[0][0] * beam_x + rotation[0][2] * beam_z, rotation[2][0] * beam_x + rotation[2][2] * beam_z,
+                range_max))
         if s["range_noise_std"] > 0:
-            ranges = ranges + self._rng.normal(0.0, s["range_noise_std"], 3)
+            ranges = [r + noise for r, noise in zip(ranges, self._rng.normal(0.0, s["range_noise_std"], 3).tolist())]
         if s["range_dropout"] > 0:
-            ranges[self._rng.random(3) < s["range_dropout"]] = s["range_max"]
-        ranges = np.clip(ranges, 0.0, s["range_max"])
+            lost = (self._rng.random(3) < s["range_dropout"]).tolist()
+            ranges = [range_max if dropped else r for r, dropped in zip(ranges, lost)]
+        ranges = [0.0 if r < 0.0 else range_max if r > range_max else r for r in ranges]
 
-        inclinations = np.array([*pitch_roll(rotations[0]), *pitch_roll(rotations[2])])
+        inclinations = [*pitch_roll(rotations[0]), *pitch_roll(rotations[2])]
         if s["inclinometer_noise_std"] > 0:
-            inclinations = inclinations + self._rng.normal(0.0, s["inclinometer_noise_std"], 4)
-        joints = np.array([-q[m.BEND], q[m.FRONT], -q[m.REAR]])
+            noise = self._rng.normal(0.0, s["inclinometer_noise_std"], 4).tolist()
+            inclinations = [angle + n for angle, n in zip(inclinations, noise)]
+        joints = [-q[m.BEND], q[m.FRONT], -q[m.REAR]]
         if s["joint_noise_std"] > 0:
-            joints = joints + self._rng.normal(0.0, s["joint_noise_std"], 3)
-        sensor_values = [*ranges, *inclinations, joints[0], -q_t[m.BEND], joints[1], joints[2],
-                         q_t[m.FRONT], -q_t[m.REAR], *q_t[list(m.WHEELS)]]
+            joints = [joint + n for joint, n in zip(joints, self._rng.normal(0.0, s["joint_noise_std"], 3).tolist())]
+        values = [*ranges, *inclinations, joints[0], -q_t[m.BEND], joints[1], joints[2],
+                  q_t[m.FRONT], -q_t[m.REAR], *WHEEL_SPEEDS(q_t)]
 
+        pitch, roll = pitch_roll(rotations[1])
+        values += [q[0], q[2], pitch, roll, axles[0][0], axles[2][0]]
         # normal forces with the contact law GeneralContact applies (stiffness in series,
         # damping in parallel), from each wheel's penetration and penetration rate
-        wheel_velocities = (wheels_ahead - wheels)[:, [0, 2]] / eps
-        normal_forces = self._profile.normal_forces(wheels[:, [0, 2]], wheel_velocities, self._vehicle["wheel_radius"],
-                                                    self._model.contact_stiffness, self._model.contact_damping)
-        pitch, roll = pitch_roll(rotations[1])
-        truth_values = [q[0], q[2], pitch, roll, axles[0][0], axles[2][0], *normal_forces]
+        wheels = self._kinematics.wheel_centres(axles, rotations)
+        wheel_velocities = [((x_ahead - x) / eps, (z_ahead - z) / eps) for (x, z), (x_ahead, z_ahead)
+                            in zip(wheels, self._kinematics.wheel_centres(axles_ahead, rotations_ahead))]
+        values += self._profile.normal_forces(wheels, wheel_velocities, self._vehicle["wheel_radius"],
+                                              self._model.contact_stiffness, self._model.contact_damping)
 
-        body = self._body_points(axles, rotations)
-        body_ahead = self._body_points(axles_ahead, rotations_ahead)
-        # each module's clearance: its body spheres are consecutive in body
-        distances = self._profile.distances(body).reshape(len(m.MODULES), -1)
-        self._body_clearances = distances.min(axis=1) - self._model.body_radius
-        self._body_speed = float(np.max(np.hypot(*(body_ahead - body).T))) / eps
+        self._body_clearances, self._body_speed = self._body_clearances_and_speed(
+            axles, rotations, axles_ahead, rotations_ahead, eps)
 
-        values = sensor_values + truth_values
-        names = SENSOR_NAMES + GROUND_TRUTH_NAMES
-        assert len(values) == len(names) == len(PLANT_OUTPUTS)
-        return {name: float(value) + 0.0 for name, value in zip(names, values)}  # + 0.0: no -0.0
+        assert len(values) == len(OUTPUT_NAMES)
+        return {name: value + 0.0 for name, value in zip(OUTPUT_NAMES, values)}  # + 0.0: no -0.0

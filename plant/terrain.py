@@ -1,14 +1,21 @@
 """The terrain: a polyline in the vertical x-z plane, extruded across the track.
 
-Pure numpy: the contact mesh for Exudyn, exact ray casts for the rangefinders and the
-closest points that give each wheel's normal force.
+The contact mesh for Exudyn; exact ray casts for the rangefinders, the closest points that
+give each wheel's normal force and the bodies' clearances, each visiting only the segments
+near the query.
 """
 from __future__ import annotations
+
+import math
+from bisect import bisect_left, bisect_right
 
 import numpy as np
 
 # The extruded surface reaches this far to either side of the vehicle's centre line [m].
 HALF_WIDTH = 2.0
+# Segments this much [m] beyond the reach of a query are visited too, so that rounding cannot
+# leave out one that counts.
+SLACK = 1e-9
 
 
 def contact_mesh(profile: np.ndarray, half_width: float = HALF_WIDTH) -> tuple[list, list]:
@@ -23,60 +30,112 @@ def contact_mesh(profile: np.ndarray, half_width: float = HALF_WIDTH) -> tuple[l
 
 
 class Profile:
-    """Segment arrays of a polyline, for vectorised geometry queries."""
+    """Segments of a polyline whose x never decreases, for exact geometry queries that visit
+    only the segments near the query (a random course has hundreds)."""
 
     def __init__(self, points: np.ndarray):
         self.points = np.asarray(points, dtype=float)
-        self.start = self.points[:-1]
-        self.delta = self.points[1:] - self.points[:-1]
-        self.length_sq = np.einsum("ij,ij->i", self.delta, self.delta)
+        delta = self.points[1:] - self.points[:-1]
+        length_sq = np.einsum("ij,ij->i", delta, delta)
+        if np.any(delta[:, 0] < 0) or np.any(length_sq == 0):
+            raise ValueError("the profile's x must never decrease, and no two consecutive points may coincide")
+        self._xs = self.points[:, 0].tolist()  # vertex x, sorted: bisect finds a point's segments
+        # per segment: start x, z, extent x, z, squared length, end x (floats: the queries are per point)
+        self._segments = [tuple(segment) for segment in
+                          np.column_stack([self.points[:-1], delta, length_sq, self.points[1:, 0]]).tolist()]
 
     def height_at(self, x: float) -> float:
         """Ground height at x (the upper level where a wall stands exactly at x)."""
         xs, zs = self.points[:, 0], self.points[:, 1]
         return float(np.interp(x, xs, zs))
 
-    def ray_casts(self, origins: np.ndarray, directions: np.ndarray, max_range: float) -> np.ndarray:
-        """For each ray (origins and directions (n, 2)), the distance along its direction to
-        the first crossing of the profile, or max_range when it crosses nothing closer. A
-        direction that is the x-z projection of a 3D unit vector gives the 3D distance."""
-        # origin + t*direction = start + s*delta, solved for t and s on every segment
-        dx, dz = directions[:, 0, None], directions[:, 1, None]
-        sx, sz = self.delta[:, 0], self.delta[:, 1]
-        denom = dx * sz - dz * sx
-        crossing = np.abs(denom) > 1e-14
-        denom = np.where(crossing, denom, 1.0)  # parallel: no crossing, and no division by 0
-        rel_x = self.start[:, 0] - origins[:, 0, None]
-        rel_z = self.start[:, 1] - origins[:, 1, None]
-        t = (rel_x * sz - rel_z * sx) / denom
-        s = (rel_x * dz - rel_z * dx) / denom
-        hit = crossing & (t >= 0.0) & (s >= 0.0) & (s <= 1.0)
-        return np.minimum(np.where(hit, t, np.inf).min(axis=1), max_range)
+    def _first_ending_after(self, x: float) -> int:
+        """Index of the first segment that ends at or beyond x (the last segment if none does)."""
+        return bisect_left(self._xs, x, 1, len(self._segments)) - 1
 
-    def _closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """For each point (n, 2) and segment: the position s in [0, 1] of the closest point
-        on the segment and the offset from it to the point (x, z), each (n, segments)."""
-        rel_x = points[:, 0, None] - self.start[:, 0]
-        rel_z = points[:, 1, None] - self.start[:, 1]
-        s = np.clip((rel_x * self.delta[:, 0] + rel_z * self.delta[:, 1]) / self.length_sq, 0.0, 1.0)
-        return s, rel_x - s * self.delta[:, 0], rel_z - s * self.delta[:, 1]
+    def _last_starting_before(self, x: float) -> int:
+        """Index of the last segment that starts at or before x (the first segment if none does)."""
+        return bisect_right(self._xs, x, 1, len(self._segments)) - 1
 
-    def distances(self, points: np.ndarray) -> np.ndarray:
-        """Distance from each point (n, 2) to the profile."""
-        _, offset_x, offset_z = self._closest(points)
-        return np.sqrt((offset_x * offset_x + offset_z * offset_z).min(axis=1))
+    def ray_cast(self, origin_x: float, origin_z: float, direction_x: float, direction_z: float,
+                 max_range: float) -> float:
+        """Distance along the direction to the first crossing of the profile, or max_range
+        when it crosses nothing closer. A direction that is the x-z projection of a 3D unit
+        vector gives the 3D distance."""
+        # x grows along the profile, so crossings further on in the ray's x direction are
+        # further along the ray: walk the segments that way and stop past the nearest hit
+        forward = direction_x >= 0.0
+        if forward:
+            indices = range(self._first_ending_after(origin_x - SLACK), len(self._segments))
+        else:
+            indices = range(self._last_starting_before(origin_x + SLACK), -1, -1)
+        nearest = max_range
+        for index in indices:
+            start_x, start_z, extent_x, extent_z, _, end_x = self._segments[index]
+            reached_x = origin_x + direction_x * nearest
+            if (start_x > reached_x + SLACK) if forward else (end_x < reached_x - SLACK):
+                break
+            # origin + t*direction = start + s*extent, solved for t and s
+            denom = direction_x * extent_z - direction_z * extent_x
+            if abs(denom) <= 1e-14:  # parallel: no crossing
+                continue
+            rel_x, rel_z = start_x - origin_x, start_z - origin_z
+            t = (rel_x * extent_z - rel_z * extent_x) / denom
+            s = (rel_x * direction_z - rel_z * direction_x) / denom
+            if 0.0 <= t < nearest and 0.0 <= s <= 1.0:
+                nearest = t
+        return nearest
 
-    def normal_forces(self, centres: np.ndarray, velocities: np.ndarray, radius: float,
-                      stiffness: float, damping: float) -> np.ndarray:
-        """Normal force on each circle (centres and velocities (n, 2)) from a penalty
-        contact with every segment it overlaps, stiffness * depth + damping * depth rate, never
+    def distance(self, points: list) -> float:
+        """Distance from the nearest of the points (x, z) to the profile."""
+        segments = self._segments
+        low, high = min(points)[0], max(points)[0]  # (x, z) tuples order by x first
+        nearest_sq, reach = math.inf, math.inf
+        # from the segments under the points outwards, while a segment can still be nearer
+        # along x alone
+        first = self._first_ending_after(low)
+        for indices in (range(first, len(segments)), range(first - 1, -1, -1)):
+            for index in indices:
+                start_x, start_z, extent_x, extent_z, length_sq, end_x = segments[index]
+                if start_x - high > reach or low - end_x > reach:
+                    break
+                for x, z in points:
+                    rel_x, rel_z = x - start_x, z - start_z
+                    s = (rel_x * extent_x + rel_z * extent_z) / length_sq
+                    s = 0.0 if s < 0.0 else 1.0 if s > 1.0 else s  # the closest point on the segment
+                    offset_x, offset_z = rel_x - s * extent_x, rel_z - s * extent_z
+                    distance_sq = offset_x * offset_x + offset_z * offset_z
+                    if distance_sq < nearest_sq:
+                        nearest_sq = distance_sq
+                reach = math.sqrt(nearest_sq) + SLACK
+        return math.sqrt(nearest_sq)
+
+    def normal_forces(self, centres: list, velocities: list, radius: float, stiffness: float,
+                      damping: float) -> list:
+        """Normal force on each circle (centres and velocities (x, z)) from a penalty contact
+        with every segment it overlaps, stiffness * depth + damping * depth rate, never
         pulling; a vertex shared by two overlapped segments counts once."""
-        s, offset_x, offset_z = self._closest(centres)
-        distance = np.sqrt(offset_x * offset_x + offset_z * offset_z)
-        touching = distance < radius
-        # the end of segment i is the start of segment i+1: keep the vertex once
-        touching[:, 1:] &= ~(touching[:, :-1] & (s[:, 1:] == 0.0) & (s[:, :-1] == 1.0))
-        safe = np.maximum(distance, 1e-12)
-        rate = -(offset_x * velocities[:, 0, None] + offset_z * velocities[:, 1, None]) / safe
-        force = np.maximum(stiffness * (radius - distance) + damping * rate, 0.0)
-        return np.where(touching, force, 0.0).sum(axis=1)
+        xs, segments, count = self._xs, self._segments, len(self._segments)
+        forces = []
+        for (x, z), (velocity_x, velocity_z) in zip(centres, velocities):
+            total = 0.0
+            previous_touching, previous_s = False, 0.0
+            # the segments within reach along x (_first_ending_after, _last_starting_before, inline)
+            for index in range(bisect_left(xs, x - radius - SLACK, 1, count) - 1,
+                               bisect_right(xs, x + radius + SLACK, 1, count)):
+                start_x, start_z, extent_x, extent_z, length_sq, _ = segments[index]
+                rel_x, rel_z = x - start_x, z - start_z
+                s = (rel_x * extent_x + rel_z * extent_z) / length_sq
+                s = 0.0 if s < 0.0 else 1.0 if s > 1.0 else s  # the closest point on the segment
+                offset_x, offset_z = rel_x - s * extent_x, rel_z - s * extent_z
+                distance = math.sqrt(offset_x * offset_x + offset_z * offset_z)
+                touching = distance < radius
+                # the end of the previous segment is the start of this one: keep the vertex once
+                if touching and not (previous_touching and s == 0.0 and previous_s == 1.0):
+                    rate = -(offset_x * velocity_x + offset_z * velocity_z) / (distance if distance > 1e-12 else 1e-12)
+                    force = stiffness * (radius - distance) + damping * rate
+                    if force > 0.0:
+                        total += force
+                previous_touching, previous_s = touching, s
+            forces.append(total)
+        return forces
