@@ -62,13 +62,15 @@ class Kinematics:
         # the front module's axis, r_mid Ry(bend) e_x, through numpy's product, which fuses
         # multiply-adds: the point velocities are position differences over 1e-6, so the
         # last bit of the front axle's position shows in its wheels' damping forces
-        front_axis = np.dot(np.array(r_mid), np.array([cb, 0.0, -sb])).tolist()
-        r_front = [[axis, row[1], row[0] * sb + row[2] * cb] for axis, row in zip(front_axis, r_mid)]
+        front_x, front_y, front_z = np.dot(np.array(r_mid), np.array([cb, 0.0, -sb])).tolist()
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r_mid
+        r_front = [[front_x, r01, r00 * sb + r02 * cb], [front_y, r11, r10 * sb + r12 * cb],
+                   [front_z, r21, r20 * sb + r22 * cb]]
         x, y, z = q[0], q[1], q[2]
         front_reach, rear_reach = self.spacing + q[m.FRONT], q[m.REAR] - self.spacing
-        axles = [[x + front_axis[0] * front_reach, y + front_axis[1] * front_reach, z + front_axis[2] * front_reach],
+        axles = [[x + front_x * front_reach, y + front_y * front_reach, z + front_z * front_reach],
                  [x, y, z],
-                 [x + r_mid[0][0] * rear_reach, y + r_mid[1][0] * rear_reach, z + r_mid[2][0] * rear_reach]]
+                 [x + r00 * rear_reach, y + r10 * rear_reach, z + r20 * rear_reach]]
         return axles, [r_front, r_mid, r_mid]
 
     def wheel_centres(self, axles: list, rotations: list) -> list:

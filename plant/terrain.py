@@ -91,8 +91,8 @@ class Profile:
         segments = self._segments
         low, high = min(points)[0], max(points)[0]  # (x, z) tuples order by x first
         nearest_sq, reach = math.inf, math.inf
-        # from the segments under the points outwards, while a segment can still be nearer
-        # along x alone
+        # from the segments under the points outwards; a segment, or a point against it,
+        # further apart along x alone than the nearest distance so far cannot be nearer
         first = self._first_ending_after(low)
         for indices in (range(first, len(segments)), range(first - 1, -1, -1)):
             for index in indices:
@@ -100,14 +100,15 @@ class Profile:
                 if start_x - high > reach or low - end_x > reach:
                     break
                 for x, z in points:
+                    if start_x - x > reach or x - end_x > reach:
+                        continue
                     rel_x, rel_z = x - start_x, z - start_z
                     s = (rel_x * extent_x + rel_z * extent_z) / length_sq
                     s = 0.0 if s < 0.0 else 1.0 if s > 1.0 else s  # the closest point on the segment
                     offset_x, offset_z = rel_x - s * extent_x, rel_z - s * extent_z
                     distance_sq = offset_x * offset_x + offset_z * offset_z
                     if distance_sq < nearest_sq:
-                        nearest_sq = distance_sq
-                reach = math.sqrt(nearest_sq) + SLACK
+                        nearest_sq, reach = distance_sq, math.sqrt(distance_sq) + SLACK
         return math.sqrt(nearest_sq)
 
     def normal_forces(self, centres: list, velocities: list, radius: float, stiffness: float,
