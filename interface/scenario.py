@@ -99,6 +99,9 @@ def _check_profile(raw: Any, source: str | Path) -> np.ndarray:
     for i in np.flatnonzero(dx < 0):
         raise ConfigError(source, f"{key}[{i + 1}]",
                           f"x runs backwards ({profile[i + 1, 0]} after {profile[i, 0]}); x must never decrease")
+    for i in np.flatnonzero((dx == 0) & (np.diff(profile[:, 1]) == 0)):
+        raise ConfigError(source, f"{key}[{i + 1}]", f"the same point twice ({profile[i].tolist()}); "
+                          "a wall takes two points at one x with different heights")
     for i in range(len(dx) - 1):
         if dx[i] == 0 and dx[i + 1] == 0:
             raise ConfigError(source, f"{key}[{i + 2}]", "three points at one x; a wall takes two")
