@@ -207,10 +207,11 @@ class Plant:
             success = solver.SolveSteps(self._mbs, settings)
         except Exception:  # Exudyn raises RuntimeError or SystemError when a step fails
             return False
-        q = self._coordinates()
-        base_speed = np.linalg.norm(np.asarray(self._mbs.systemData.GetODE2Coordinates_t())[:3])
-        return (bool(success) and bool(np.all(np.isfinite(q))) and float(np.max(np.abs(q[:3]))) < DIVERGED
-                and base_speed < DIVERGED_SPEED)
+        q = self._mbs.systemData.GetODE2Coordinates()
+        v = self._mbs.systemData.GetODE2Coordinates_t()
+        base_speed = math.hypot(v[0], v[1], v[2])
+        return (bool(success) and math.isfinite(float(q.sum()) + base_speed)  # a NaN or inf anywhere
+                and max(abs(q[0]), abs(q[1]), abs(q[2])) < DIVERGED and base_speed < DIVERGED_SPEED)
 
     def _rescue(self, start_state: list, start_time: float, end_time: float) -> None:
         """Repeat an exchange step whose implicit Newton iteration failed even at the smallest
