@@ -3,6 +3,11 @@ values held in dicts that the wrapped plant or controller reads and fills.
 
 Bundled at the top of every project FMU's resources (hence the distinct module name).
 """
+import atexit
+import ctypes
+import os
+import sys
+import threading
 from pathlib import Path
 
 from pythonfmu import Fmi2Causality, Fmi2Variability, Integer, Real, String
@@ -55,3 +60,58 @@ _HELD_NAMESPACES = []
 
 def hold_namespace(namespace: dict) -> None:
     _HELD_NAMESPACES.append(namespace)
+
+
+# pythonfmu 0.7.0's FMU library keeps its interpreter guard in a static std::shared_ptr (pyState) and
+# resets it again from a library destructor (finalizePythonInterpreter). At process exit the C++
+# static destructor runs first and frees the guard; the library destructor then releases the freed
+# control block once more and writes into freed heap memory. Depending on what the heap holds there
+# the exit goes unnoticed or aborts later ("corrupted double-linked list", exit code 134, often in
+# the fini of a library loaded before the FMU, such as libGLX). Resetting the guard ourselves while
+# Python shuts down leaves both destructors an empty pointer. Where the host runs Python itself the
+# guard holds nothing (it finalizes the interpreter only if it started it), so nothing is lost.
+PYTHONFMU_FINALIZER = "finalizePythonInterpreter"
+
+
+class _LoadedObject(ctypes.Structure):  # the head of glibc's struct dl_phdr_info
+    _fields_ = [("address", ctypes.c_void_p), ("name", ctypes.c_char_p)]
+
+
+_EACH_LOADED_OBJECT = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(_LoadedObject), ctypes.c_size_t, ctypes.c_void_p)
+
+
+def loaded_fmu_libraries() -> list[str]:
+    """Paths of the FMU binaries (<fmu>/binaries/<platform>/<id>.so) loaded in this process."""
+    names = []
+
+    def collect(info, _size, _data):
+        name = info.contents.name.decode(errors="surrogateescape") if info.contents.name else ""
+        if Path(name).parent.parent.name == "binaries":
+            names.append(name)
+        return 0
+
+    ctypes.CDLL(None).dl_iterate_phdr(_EACH_LOADED_OBJECT(collect), None)
+    return names
+
+
+def reset_pythonfmu_guards() -> int:
+    """Reset the interpreter guard of every pythonfmu library loaded in this process (see above);
+    returns how many were reset. Only where the process itself runs Python (its interpreter started
+    on the main thread): an interpreter that pythonfmu started is finalized through that guard."""
+    if threading.main_thread().native_id != os.getpid():
+        return 0
+    reset = 0
+    for path in loaded_fmu_libraries():
+        try:  # the loaded object, by the name the loader knows it under (its file may be gone)
+            library = ctypes.CDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
+        except OSError:
+            continue
+        finalizer = getattr(library, PYTHONFMU_FINALIZER, None)
+        if finalizer is not None:
+            finalizer()
+            reset += 1
+    return reset
+
+
+if sys.platform.startswith("linux"):  # on Windows the library's DllMain runs before its static destructors
+    atexit.register(reset_pythonfmu_guards)

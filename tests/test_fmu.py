@@ -3,6 +3,7 @@ interface exactly, each FMU alone in fmpy, and plant with controller under the m
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -225,3 +226,50 @@ def test_the_project_ssp_runs_from_the_command_line_in_a_fresh_process(project_f
                              "--out", str(tmp_path / "run")], capture_output=True, text=True, cwd=REPO_ROOT)
     assert result.returncode == 0, result.stderr[-2000:]
     assert json.loads(result.stdout)["outcome"] == "completed"
+
+
+SIMULATE_CONTROLLER = """
+import sys
+import fmpy
+result = fmpy.simulate_fmu(sys.argv[1], stop_time=1.0, step_size=0.01, output_interval=0.01,
+                           start_values={"scenario": open(sys.argv[2]).read()})
+import fmu_ports  # the copy the FMU imported
+print(len(result), len(fmu_ports.loaded_fmu_libraries()))
+"""
+
+
+def test_processes_that_hosted_the_fmus_exit_normally(project_fmus, tmp_path):
+    """pythonfmu 0.7.0's library releases its freed interpreter guard again at exit (see
+    fmu_ports.reset_pythonfmu_guards); the heap it wrote into aborted such processes with exit
+    code 134 in up to 6 runs of 10. Every run here, fmpy alone and our master's command line, must
+    end with its own exit code after a full interpreter teardown."""
+    for _ in range(10):
+        result = subprocess.run([sys.executable, "-c", SIMULATE_CONTROLLER, str(project_fmus["Controller"]),
+                                 str(FLAT)], capture_output=True, text=True, cwd=tmp_path)
+        assert result.returncode == 0, result.stderr[-2000:]
+        assert result.stdout.split() == ["101", "1"]  # all rows, and the one FMU library found at exit
+    ssp = plant_controller_ssp(project_fmus, tmp_path / "ssp")
+    for i in range(3):
+        result = subprocess.run([sys.executable, "-m", "cosim", "simulate", str(ssp), "--stop-time", "0.2",
+                                 "--out", str(tmp_path / f"run{i}")], capture_output=True, text=True, cwd=REPO_ROOT)
+        assert result.returncode == 0, result.stderr[-2000:]
+        assert json.loads(result.stdout)["outcome"] == "completed"
+        assert len(read_trajectory(tmp_path / f"run{i}" / "trajectory.csv")) == 21
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind")
+def test_no_fmu_library_touches_freed_memory_at_exit(project_fmus, tmp_path):
+    """The exact fault behind those aborts, caught every time rather than by chance: without
+    fmu_ports.reset_pythonfmu_guards, valgrind sees finalizePythonInterpreter (the library's
+    destructor) read the guard that a C++ static destructor had freed a moment before."""
+    log = tmp_path / "valgrind.log"
+    result = subprocess.run(["valgrind", "--undef-value-errors=no", "--num-callers=12", f"--log-file={log}",
+                             sys.executable, "-c", SIMULATE_CONTROLLER.replace("stop_time=1.0", "stop_time=0.05"),
+                             str(project_fmus["Controller"]), str(FLAT)],
+                            capture_output=True, text=True, cwd=tmp_path, env={**os.environ, "PYTHONMALLOC": "malloc"})
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.split() == ["6", "1"]
+    lines = [line.partition("== ")[2] for line in log.read_text().splitlines()]  # "==pid== " cut off
+    reports = "\n".join(lines).split("\n\n")  # valgrind separates its reports by empty lines
+    assert any("ERROR SUMMARY:" in report for report in reports)  # it did check the run
+    assert [r for r in reports if r.startswith("Invalid") and "/binaries/linux64/" in r] == []
