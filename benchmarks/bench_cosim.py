@@ -16,7 +16,6 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cosim.master import exit_without_teardown  # noqa: E402
 from cosim.run import run_scenario  # noqa: E402
 from interface.config import REPO_ROOT, load_toml  # noqa: E402
 
@@ -53,4 +52,3 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
-    exit_without_teardown(0)  # the process hosted pythonfmu FMUs

@@ -32,7 +32,7 @@ from libcosimpy.CosimExecution import CosimExecution  # noqa: E402
 from libcosimpy.CosimLogging import CosimLogLevel, log_output_level  # noqa: E402
 from libcosimpy.CosimObserver import CosimObserver  # noqa: E402
 
-from cosim.master import exit_without_teardown, simulate_ssp  # noqa: E402
+from cosim.master import simulate_ssp  # noqa: E402
 from cosim.ssp import ComponentSpec, write_ssp  # noqa: E402
 from fmus.catalog import build_test_fmus  # noqa: E402
 
@@ -138,4 +138,3 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
-    exit_without_teardown(0)  # the process hosted pythonfmu FMUs

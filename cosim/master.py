@@ -21,7 +21,6 @@ import functools
 import io
 import json
 import math
-import os
 import shutil
 import sys
 import tempfile
@@ -618,17 +617,6 @@ def _initialize(system: SystemStructure, slaves: Mapping[str, _Slave], routes: l
     for slave in slaves.values():
         slave.call("exitInitializationMode", start_time, slave.fmu.exitInitializationMode)
         slave.read_outputs(start_time)
-
-
-def exit_without_teardown(code: int) -> None:
-    """End a process that hosted FMUs with `code`, all its output written, skipping the
-    interpreter's teardown: pythonfmu 0.7.0's embedded interpreter leaves the heap inconsistent
-    (its reference counting is off, see fmu/fmu_ports.py), so tearing down afterwards aborts
-    ("corrupted double-linked list", exit code 134) in about one run in five, after everything
-    the run had to do is done and on disk."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
 
 
 def _write_row(writer: TrajectoryWriter, columns: list[str], slaves: Mapping[str, _Slave],
