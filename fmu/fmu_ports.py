@@ -113,5 +113,5 @@ def reset_pythonfmu_guards() -> int:
     return reset
 
 
-if sys.platform.startswith("linux"):  # on Windows the library's DllMain runs before its static destructors
+if sys.platform.startswith("linux"):  # the Linux build's library destructor; Windows (DllMain) is untested
     atexit.register(reset_pythonfmu_guards)
