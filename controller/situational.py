@@ -73,12 +73,14 @@ class Controller:
 
     # -- step 1: estimates -------------------------------------------------------------------
     def estimates(self, sensors: Mapping[str, float]) -> tuple[Estimate, Estimate, Estimate]:
-        """As the paper: alpha of the front beams is the front module's inclination relative to
-        the rear one (the bend angle), l runs from the middle axle; the rear beam's l runs from
-        the rear axle, and its module is its own reference (alpha = 0)."""
-        return (self.front_estimate(sensors, 1, sensors["bend_angle"]),
-                self.front_estimate(sensors, 2, sensors["bend_angle"]),
-                self.rear_estimate(sensors))
+        """The estimates the mode is selected from. The paper's alpha for the front beams is the
+        front module's inclination relative to the rear one (the bend angle), which holds for a
+        level rear module; with the front inclinometer's pitch as alpha they stay heights in the
+        world's vertical when the vehicle is pitched (after a climb with the rear wheels still
+        below, a bend-based H2 reads a false drop), and are the same on level ground. l runs from
+        the middle axle. The rear beam's l runs from the rear axle, and its module is its own
+        reference (alpha = 0)."""
+        return self.world_estimate(sensors, 1), self.world_estimate(sensors, 2), self.rear_estimate(sensors)
 
     def front_estimate(self, sensors: Mapping[str, float], i: int, alpha: float) -> Estimate:
         finder = self.v.rangefinders[i - 1]
@@ -367,8 +369,14 @@ class Controller:
         task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=bend,
                     bend_rate=self.s.speeds["land_rate"], ext_front=self.v.extension_max, ext_rear=0.0,
                     front_anchor=False)
+        # Level must mean the rear wheels are up: a small step (0.05 m) pitches the retracted
+        # vehicle, rear wheels still below, less than the level tolerance, so the tolerance here is
+        # at most a fraction of the pitch the measured step gives then (all six wheels keep driving
+        # until then; in nominal the rear pair alone could not climb it at low friction).
+        below = math.asin(min(1.0, self.obstacle["height"] / self.v.axle_spacing))
+        level = min(tol["level"], c["rear_up_level_fraction"] * below)
         done = (abs(H3) <= th["ground"] and sensors["ext_rear"] <= tol["extension"]
-                and abs(sensors["incl_rear_pitch"]) <= tol["level"])
+                and abs(sensors["incl_rear_pitch"]) <= level)
         return task, done
 
     # -- step descent (Fig. 5 pos 6-8) -----------------------------------------------------------

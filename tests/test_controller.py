@@ -174,6 +174,18 @@ def test_a_step_starts_the_step_climb_with_the_front_wheels_short_of_it(height):
     assert 0.1 < wall - front_rim < 0.3
 
 
+def test_a_pitched_vehicle_with_its_front_level_on_flat_ground_stays_nominal():
+    # rear wheels still below a small step behind it: the middle module pitched up 4.8 deg, the
+    # front module level; measured against the bend alone, this level ground read as a drop
+    ctrl = Controller(settings())
+    vehicle = LevelVehicle(FLAT)
+    vehicle.pitch, vehicle.bend = math.radians(4.8), math.radians(-4.8)
+    for k in range(10):
+        out = ctrl.step(k * PERIOD, vehicle.sensors())
+        assert out["mode"] == NOMINAL
+    assert out["H_2"] == pytest.approx(0.0, abs=1e-9)
+
+
 @pytest.mark.parametrize("depth,mode", [(0.15, STEP_DESCENT), (0.25, STEP_DESCENT), (0.50, STEP_DESCENT),
                                         (1.00, EMERGENCY_STOP)])
 def test_a_drop_starts_the_descent_or_the_emergency_stop_beyond_056(depth, mode):
@@ -271,6 +283,19 @@ def test_climb_ends_in_nominal_once_the_rear_module_is_up_and_retracted():
     sensors.update(ext_rear=0.0, incl_rear_pitch=math.radians(1))
     ctrl.step(0.01, sensors)
     assert ctrl.step(0.02, sensors)["mode"] == NOMINAL
+
+
+def test_after_a_small_step_the_climb_waits_until_the_rear_wheels_are_up():
+    # 0.05 m: with the rear wheels below it the retracted vehicle is pitched 4.8 deg, less once
+    # they press on its corner; 3 deg is inside the 4 deg level tolerance, but not level here
+    ctrl = in_last_stage(STEP_CLIMB, {"wall_x": 1.0, "height": 0.05, "lift": 0.2})
+    sensors = LevelVehicle(FLAT).sensors()
+    sensors.update(incl_rear_pitch=math.radians(3))
+    for k in range(5):
+        assert ctrl.step(k * 0.01, sensors)["mode"] == STEP_CLIMB
+    sensors.update(incl_rear_pitch=math.radians(0.5))
+    ctrl.step(0.05, sensors)
+    assert ctrl.step(0.06, sensors)["mode"] == NOMINAL
 
 
 def test_descent_ends_in_nominal_when_rangefinder_3_sees_ground_under_the_level_rear_wheels():

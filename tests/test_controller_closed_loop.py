@@ -1,6 +1,6 @@
 """The situational controller on the real plant (Exudyn), closed loop at 0.01 s: the capability
-targets. Two short cases run always; the whole table (every obstacle at friction 0.3, 0.5, 0.7)
-is slow."""
+targets. A few short cases run always (among them the obstacles that once ended in a false
+emergency stop); the whole table (every obstacle at friction 0.3, 0.5, 0.7) is slow."""
 from __future__ import annotations
 
 import math
@@ -49,6 +49,12 @@ def test_emergency_stop_before_a_070_step():
 
 def test_climbs_a_025_step_at_friction_03():
     check(closed_loop({"type": "step", "x": OBSTACLE_X, "height": 0.25}, friction=0.3), "completed")
+
+
+def test_a_005_step_is_climbed_and_the_rear_wheels_follow_at_friction_03():
+    # r/4, the smallest step the climb handles: pitched less than the level tolerance with its rear
+    # wheels still below, the vehicle once left the climb too early and saw a false descent.
+    check(closed_loop({"type": "step", "x": OBSTACLE_X, "height": 0.05}, friction=0.3), "completed")
 
 
 TARGETS = [
