@@ -325,16 +325,20 @@ class Controller:
         """Pos 3: the frame straightens; the front wheels land on the top and the bend, pressing
         them down, lifts the middle axle. The rear wheel task is raised by the bend's angular
         speed (paper). Ends when the front module lies level; if the middle module has not risen
-        then, the front wheels missed the top: emergency stop."""
+        then, the front wheels missed the top: emergency stop. The rise counts from the middle
+        module's pitch when the stage began: a climb out of a trench starts pitched down, its rear
+        wheels still up on the near side."""
         o, c, tol = self.obstacle, self.s.climb, self.s.tolerances
         self.odometry = "rear"
+        if self.first_call():
+            self.stage_memory["start_pitch"] = sensors["incl_rear_pitch"]
         task = Task(wheels={"rear": BRAKED}, bend=self.v.bend_min, bend_rate=self.s.speeds["land_rate"],
                     ext_front=self.v.extension_max, ext_rear=self.v.extension_max,
                     rear_speedup=c["straighten_speedup"])
         if sensors["incl_front_pitch"] > c["front_level"]:
             return task, False
         risen = math.asin(min(1.0, o["height"] / self.rear_length(sensors)))
-        if sensors["incl_rear_pitch"] < 0.5 * risen - tol["level"]:
+        if sensors["incl_rear_pitch"] - self.stage_memory["start_pitch"] < 0.5 * risen - tol["level"]:
             self.enter(EMERGENCY_STOP, t)
             return self.emergency_halt(t, sensors)
         return task, True

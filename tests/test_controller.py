@@ -261,6 +261,22 @@ def test_a_step_too_high_ends_in_emergency_stop_while_lifting():
     assert all(ramp.value == 0.0 for ramp in ctrl.drives.speed_ramps.values())  # every wheel held
 
 
+@pytest.mark.parametrize("start_pitch_deg,mode", [(0.0, EMERGENCY_STOP), (-14.0, STEP_CLIMB)])
+def test_landing_the_front_judges_the_middle_axles_rise_from_where_the_stage_began(start_pitch_deg, mode):
+    # a 0.2 m wall: the middle module, rear extended, should pitch up about 14 deg as it rises; 3 deg
+    # from level is a missed top, 3 deg from 14 deg nose down (out of a trench) is the rise
+    ctrl = Controller(settings())
+    ctrl.enter(STEP_CLIMB, 0.0)
+    ctrl.stage = ctrl.stages[STEP_CLIMB].index(ctrl.climb_land_front)
+    ctrl.obstacle = {"wall_x": 1.0, "height": 0.2, "lift": 0.6}
+    vehicle = LevelVehicle(FLAT)
+    vehicle.ext_front = vehicle.ext_rear = EXT_MAX
+    vehicle.pitch, vehicle.bend = math.radians(start_pitch_deg), math.radians(40)
+    ctrl.step(0.0, vehicle.sensors())
+    vehicle.pitch, vehicle.bend = math.radians(3), math.radians(-8)  # front module level again
+    assert ctrl.step(0.01, vehicle.sensors())["mode"] == mode
+
+
 # -- Fig. 3: back to nominal after each mode's last stage -------------------------------------------
 def in_last_stage(mode, obstacle):
     ctrl = Controller(settings())

@@ -57,6 +57,12 @@ def test_a_005_step_is_climbed_and_the_rear_wheels_follow_at_friction_03():
     check(closed_loop({"type": "step", "x": OBSTACLE_X, "height": 0.05}, friction=0.3), "completed")
 
 
+def test_a_trench_shorter_than_the_vehicle_is_crossed_at_friction_03():
+    # 1.1 m wide, 0.2 m deep: the front meets the far wall with the rear still up on the near
+    # side, the middle module pitched down; the climb from there once took its rise as missed.
+    check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.2, "width": 1.1}, friction=0.3), "completed")
+
+
 TARGETS = [
     ({"type": "step", "height": 0.10}, "completed"),
     ({"type": "step", "height": 0.40}, "completed"),
