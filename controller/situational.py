@@ -388,15 +388,37 @@ class Controller:
     # the step corner (feasibility study); this is the variant that works: rear extended, front
     # rigid and level to the edge, front lowered, over the edge, middle lowered on a soft bend.
     def descent_counterweight(self, t, sensors):
+        if self.far_wall_seen(t, sensors):
+            return self.ditch_counterweight(t, sensors)
         return self.counterweight(t, sensors)
 
     def descent_to_edge(self, t, sensors):
         """Pos 6: to the edge with the front module held rigid and level; the middle wheels
         (passive) measure the travel."""
         self.odometry = "middle"
+        if self.far_wall_seen(t, sensors):
+            return self.ditch_counterweight(t, sensors)
         task = Task(wheels={"rear": self.s.speeds["creep"]}, bend=0.0, bend_rate=self.s.speeds["lower_rate"],
                     ext_rear=self.v.extension_max)
         return task, self.middle_x >= self.obstacle["edge_x"] - self.s.descent["edge_gap"]
+
+    def far_wall_seen(self, t, sensors) -> bool:
+        """Fig. 3's far-wall test, kept running while the descent closes on the edge: rangefinder 1
+        first meets the far wall of a wide or deep ditch near its bottom, too low to tell from the
+        bottom; closer, its hit point climbs the wall. Once the test finds a ditch for
+        confirm_samples samples (rangefinder 1 above rangefinder 2's bottom by the wall threshold,
+        within the extended wheel spacing of the near edge), the ditch crossing takes over (True).
+        The paper decides once; it is silent on this case."""
+        e1, e2 = self.world_estimate(sensors, 1), self.world_estimate(sensors, 2)
+        seen = self.classify(e1, e2) == DITCH_CROSSING
+        count = self.stage_memory.get("wall_count", 0.0) + 1.0 if seen else 0.0
+        self.stage_memory["wall_count"] = count
+        if count < self.s.confirm_samples:
+            return False
+        edge_x = self.obstacle["edge_x"]
+        self.enter(DITCH_CROSSING, t)
+        self.obstacle = {"edge_x": edge_x, "far_x": self.middle_x + e1.x}
+        return True
 
     def descent_front_extension(self) -> float:
         """Lowered steeply, the front module's nose (its body reaches half its length ahead of the

@@ -206,9 +206,21 @@ def test_a_ditch_seen_by_both_rangefinders_starts_the_ditch_crossing(width):
     assert ctrl.obstacle["far_x"] - ctrl.obstacle["edge_x"] == pytest.approx(width, abs=0.02)
 
 
+def test_a_far_wall_seen_only_while_the_descent_closes_on_the_edge_makes_it_a_ditch():
+    edge, width = 2.0, 0.65
+    ctrl, vehicle, out, t = drive_to_mode(ditch_profile(edge, width, 0.3))
+    assert out["mode"] == STEP_DESCENT   # rangefinder 1 met the far wall at the bottom's level
+    out, _ = run(ctrl, vehicle, 2000, t0=t, until=lambda o: o["mode"] != STEP_DESCENT)
+    assert out["mode"] == DITCH_CROSSING
+    assert ctrl.obstacle["far_x"] - ctrl.obstacle["edge_x"] == pytest.approx(width, abs=0.02)
+    assert vehicle.x < edge
+
+
 def test_a_ditch_wider_than_the_extended_spacing_is_a_descent():
-    ctrl, vehicle, out, _ = drive_to_mode(ditch_profile(2.0, 1.5, 0.3))
+    ctrl, vehicle, out, t = drive_to_mode(ditch_profile(2.0, 1.5, 0.3))
     assert out["mode"] == STEP_DESCENT
+    out, _ = run(ctrl, vehicle, 2000, t0=t, until=lambda o: o["stage"] >= 2)   # on to the edge
+    assert (out["mode"], out["stage"]) == (STEP_DESCENT, 2)
     ctrl, vehicle, out, _ = drive_to_mode(ditch_profile(2.0, 0.95, 0.6))
     assert out["mode"] == EMERGENCY_STOP  # a 0.6 m descent
 

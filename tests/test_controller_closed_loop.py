@@ -63,6 +63,13 @@ def test_a_trench_shorter_than_the_vehicle_is_crossed_at_friction_03():
     check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.2, "width": 1.1}, friction=0.3), "completed")
 
 
+def test_a_ditch_whose_far_wall_is_first_seen_at_its_bottom_is_crossed_at_friction_03():
+    # 0.65 m wide, 0.3 m deep: rangefinder 1 first meets the far wall 1.4 cm above the bottom, no
+    # wall yet; as the descent closes on the edge its hit point climbs the wall and the ditch
+    # crossing takes over (the descent once drove into the ditch and timed out).
+    check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.3, "width": 0.65}, friction=0.3), "completed")
+
+
 TARGETS = [
     ({"type": "step", "height": 0.10}, "completed"),
     ({"type": "step", "height": 0.40}, "completed"),
