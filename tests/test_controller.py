@@ -174,12 +174,14 @@ def test_a_step_starts_the_step_climb_with_the_front_wheels_short_of_it(height):
     assert 0.1 < wall - front_rim < 0.3
 
 
-def test_a_pitched_vehicle_with_its_front_level_on_flat_ground_stays_nominal():
-    # rear wheels still below a small step behind it: the middle module pitched up 4.8 deg, the
-    # front module level; measured against the bend alone, this level ground read as a drop
+@pytest.mark.parametrize("pitch_deg", [6.0, -6.0])
+def test_a_pitched_vehicle_with_its_front_level_on_flat_ground_stays_nominal(pitch_deg):
+    # rear wheels still below a step behind it (pitched up) or still on the corner of a drop
+    # (down), the front module level: measured against the bend alone, this level ground read as
+    # a drop or a step
     ctrl = Controller(settings())
     vehicle = LevelVehicle(FLAT)
-    vehicle.pitch, vehicle.bend = math.radians(4.8), math.radians(-4.8)
+    vehicle.pitch, vehicle.bend = math.radians(pitch_deg), math.radians(-pitch_deg)
     for k in range(10):
         out = ctrl.step(k * PERIOD, vehicle.sensors())
         assert out["mode"] == NOMINAL
