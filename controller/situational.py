@@ -153,17 +153,19 @@ class Controller:
             self.enter(wanted, t)
 
     def classify(self, e1: Estimate, e2: Estimate) -> int:
-        """Fig. 3 from nominal. A depression between -r and -r/2 (the paper leaves it open) is
-        driven as a descent: a controlled descent is safe at any depth. The +-0.56 m limit bounds
-        steps and descents; a ditch is bridged whatever its depth."""
+        """Fig. 3 from nominal. The paper tells ditch from descent for depressions deeper than r;
+        here any depression below -r/2 whose far wall rangefinder 1 sees within reach is a ditch:
+        into a narrow one rangefinder 2 meets the far wall before the bottom (0.2 m wide, 0.34 m
+        deep: H2 -0.19), and bridging is safe at any depth. Other depressions between -r and -r/2
+        (the paper leaves them open) are driven as descents: a controlled descent is safe at any
+        depth. The +-0.56 m limit bounds steps and descents; a ditch is bridged whatever its depth."""
         th = self.s.thresholds
         H2 = e2.H
         if H2 > th["step"]:
             return EMERGENCY_STOP if H2 > th["stop_height"] else STEP_CLIMB
         if H2 < th["depression"]:
-            if H2 < th["ditch_depth"] and e1.hit and e1.H - H2 > th["wall"]:
-                if self.ditch_width(e1) <= self.v.spacing_max:
-                    return DITCH_CROSSING
+            if e1.hit and e1.H - H2 > th["wall"] and self.ditch_width(e1) <= self.v.spacing_max:
+                return DITCH_CROSSING
             return EMERGENCY_STOP if -H2 > th["stop_height"] else STEP_DESCENT
         return NOMINAL
 
@@ -487,8 +489,9 @@ class Controller:
         level = abs(sensors["incl_rear_pitch"]) <= tol["level"]
         if self.rise_ahead(sensors):
             # A trench shorter than the vehicle: the front meets the far wall before the rear is
-            # down. The paper's Fig. 3 would pass through nominal, but nominal's estimates assume a
-            # level vehicle: the climb takes over here, the rear still up on the near side.
+            # down. The paper's Fig. 3 would pass through nominal, but nominal retracts the modules
+            # and drives the rear wheels alone: the climb takes over here, the rear still up on the
+            # near side.
             self.enter(STEP_CLIMB, t)
             self.obstacle = {"wall_x": self.middle_x + self.world_estimate(sensors, 2).x}
             return self.climb_counterweight(t, sensors)

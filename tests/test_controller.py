@@ -208,6 +208,13 @@ def test_a_ditch_seen_by_both_rangefinders_starts_the_ditch_crossing(width):
     assert ctrl.obstacle["far_x"] - ctrl.obstacle["edge_x"] == pytest.approx(width, abs=0.02)
 
 
+def test_a_narrow_ditch_is_a_ditch_though_rangefinder_2_meets_its_far_wall_above_minus_r():
+    ctrl, vehicle, out, _ = drive_to_mode(ditch_profile(2.0, 0.2, 0.34))
+    assert out["mode"] == DITCH_CROSSING
+    assert -R < out["H_2"] < -R / 2
+    assert ctrl.obstacle["far_x"] - ctrl.obstacle["edge_x"] == pytest.approx(0.2, abs=0.02)
+
+
 def test_a_far_wall_seen_only_while_the_descent_closes_on_the_edge_makes_it_a_ditch():
     edge, width = 2.0, 0.65
     ctrl, vehicle, out, t = drive_to_mode(ditch_profile(edge, width, 0.3))

@@ -70,6 +70,12 @@ def test_a_ditch_whose_far_wall_is_first_seen_at_its_bottom_is_crossed_at_fricti
     check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.3, "width": 0.65}, friction=0.3), "completed")
 
 
+def test_a_narrow_ditch_whose_far_wall_hides_its_bottom_is_crossed_at_friction_03():
+    # 0.2 m wide, 0.34 m deep: rangefinder 2 meets the far wall at -0.19 m, above -r; as a descent
+    # (the paper's ditch test wants deeper than r) the middle axle waited for a drop it never got.
+    check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.34, "width": 0.2}, friction=0.3), "completed")
+
+
 TARGETS = [
     ({"type": "step", "height": 0.10}, "completed"),
     ({"type": "step", "height": 0.40}, "completed"),
