@@ -73,12 +73,14 @@ class Controller:
 
     # -- step 1: estimates -------------------------------------------------------------------
     def estimates(self, sensors: Mapping[str, float]) -> tuple[Estimate, Estimate, Estimate]:
-        """As the paper: alpha of the front beams is the front module's inclination relative to
-        the rear one (the bend angle), l runs from the middle axle; the rear beam's l runs from
-        the rear axle, and its module is its own reference (alpha = 0)."""
-        return (self.front_estimate(sensors, 1, sensors["bend_angle"]),
-                self.front_estimate(sensors, 2, sensors["bend_angle"]),
-                self.rear_estimate(sensors))
+        """The estimates the mode is selected from. The paper's alpha for the front beams is the
+        front module's inclination relative to the rear one (the bend angle), which holds for a
+        level rear module; with the front inclinometer's pitch as alpha they stay heights in the
+        world's vertical when the vehicle is pitched (after a climb with the rear wheels still
+        below, a bend-based H2 reads a false drop), and are the same on level ground. l runs from
+        the middle axle. The rear beam's l runs from the rear axle, and its module is its own
+        reference (alpha = 0)."""
+        return self.world_estimate(sensors, 1), self.world_estimate(sensors, 2), self.rear_estimate(sensors)
 
     def front_estimate(self, sensors: Mapping[str, float], i: int, alpha: float) -> Estimate:
         finder = self.v.rangefinders[i - 1]
@@ -151,17 +153,19 @@ class Controller:
             self.enter(wanted, t)
 
     def classify(self, e1: Estimate, e2: Estimate) -> int:
-        """Fig. 3 from nominal. A depression between -r and -r/2 (the paper leaves it open) is
-        driven as a descent: a controlled descent is safe at any depth. The +-0.56 m limit bounds
-        steps and descents; a ditch is bridged whatever its depth."""
+        """Fig. 3 from nominal. The paper tells ditch from descent for depressions deeper than r;
+        here any depression below -r/2 whose far wall rangefinder 1 sees within reach is a ditch:
+        into a narrow one rangefinder 2 meets the far wall before the bottom (0.2 m wide, 0.34 m
+        deep: H2 -0.19), and bridging is safe at any depth. Other depressions between -r and -r/2
+        (the paper leaves them open) are driven as descents: a controlled descent is safe at any
+        depth. The +-0.56 m limit bounds steps and descents; a ditch is bridged whatever its depth."""
         th = self.s.thresholds
         H2 = e2.H
         if H2 > th["step"]:
             return EMERGENCY_STOP if H2 > th["stop_height"] else STEP_CLIMB
         if H2 < th["depression"]:
-            if H2 < th["ditch_depth"] and e1.hit and e1.H - H2 > th["wall"]:
-                if self.ditch_width(e1) <= self.v.spacing_max:
-                    return DITCH_CROSSING
+            if e1.hit and e1.H - H2 > th["wall"] and self.ditch_width(e1) <= self.v.spacing_max:
+                return DITCH_CROSSING
             return EMERGENCY_STOP if -H2 > th["stop_height"] else STEP_DESCENT
         return NOMINAL
 
@@ -323,16 +327,20 @@ class Controller:
         """Pos 3: the frame straightens; the front wheels land on the top and the bend, pressing
         them down, lifts the middle axle. The rear wheel task is raised by the bend's angular
         speed (paper). Ends when the front module lies level; if the middle module has not risen
-        then, the front wheels missed the top: emergency stop."""
+        then, the front wheels missed the top: emergency stop. The rise counts from the middle
+        module's pitch when the stage began: a climb out of a trench starts pitched down, its rear
+        wheels still up on the near side."""
         o, c, tol = self.obstacle, self.s.climb, self.s.tolerances
         self.odometry = "rear"
+        if self.first_call():
+            self.stage_memory["start_pitch"] = sensors["incl_rear_pitch"]
         task = Task(wheels={"rear": BRAKED}, bend=self.v.bend_min, bend_rate=self.s.speeds["land_rate"],
                     ext_front=self.v.extension_max, ext_rear=self.v.extension_max,
                     rear_speedup=c["straighten_speedup"])
         if sensors["incl_front_pitch"] > c["front_level"]:
             return task, False
         risen = math.asin(min(1.0, o["height"] / self.rear_length(sensors)))
-        if sensors["incl_rear_pitch"] < 0.5 * risen - tol["level"]:
+        if sensors["incl_rear_pitch"] - self.stage_memory["start_pitch"] < 0.5 * risen - tol["level"]:
             self.enter(EMERGENCY_STOP, t)
             return self.emergency_halt(t, sensors)
         return task, True
@@ -367,8 +375,14 @@ class Controller:
         task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=bend,
                     bend_rate=self.s.speeds["land_rate"], ext_front=self.v.extension_max, ext_rear=0.0,
                     front_anchor=False)
+        # Level must mean the rear wheels are up: a small step (0.05 m) pitches the retracted
+        # vehicle, rear wheels still below, less than the level tolerance, so the tolerance here is
+        # at most a fraction of the pitch the measured step gives then (all six wheels keep driving
+        # until then; in nominal the rear pair alone could not climb it at low friction).
+        below = math.asin(min(1.0, self.obstacle["height"] / self.v.axle_spacing))
+        level = min(tol["level"], c["rear_up_level_fraction"] * below)
         done = (abs(H3) <= th["ground"] and sensors["ext_rear"] <= tol["extension"]
-                and abs(sensors["incl_rear_pitch"]) <= tol["level"])
+                and abs(sensors["incl_rear_pitch"]) <= level)
         return task, done
 
     # -- step descent (Fig. 5 pos 6-8) -----------------------------------------------------------
@@ -376,15 +390,37 @@ class Controller:
     # the step corner (feasibility study); this is the variant that works: rear extended, front
     # rigid and level to the edge, front lowered, over the edge, middle lowered on a soft bend.
     def descent_counterweight(self, t, sensors):
+        if self.far_wall_seen(t, sensors):
+            return self.ditch_counterweight(t, sensors)
         return self.counterweight(t, sensors)
 
     def descent_to_edge(self, t, sensors):
         """Pos 6: to the edge with the front module held rigid and level; the middle wheels
         (passive) measure the travel."""
         self.odometry = "middle"
+        if self.far_wall_seen(t, sensors):
+            return self.ditch_counterweight(t, sensors)
         task = Task(wheels={"rear": self.s.speeds["creep"]}, bend=0.0, bend_rate=self.s.speeds["lower_rate"],
                     ext_rear=self.v.extension_max)
         return task, self.middle_x >= self.obstacle["edge_x"] - self.s.descent["edge_gap"]
+
+    def far_wall_seen(self, t, sensors) -> bool:
+        """Fig. 3's far-wall test, kept running while the descent closes on the edge: rangefinder 1
+        first meets the far wall of a wide or deep ditch near its bottom, too low to tell from the
+        bottom; closer, its hit point climbs the wall. Once the test finds a ditch for
+        confirm_samples samples (rangefinder 1 above rangefinder 2's bottom by the wall threshold,
+        within the extended wheel spacing of the near edge), the ditch crossing takes over (True).
+        The paper decides once; it is silent on this case."""
+        e1, e2 = self.world_estimate(sensors, 1), self.world_estimate(sensors, 2)
+        seen = self.classify(e1, e2) == DITCH_CROSSING
+        count = self.stage_memory.get("wall_count", 0.0) + 1.0 if seen else 0.0
+        self.stage_memory["wall_count"] = count
+        if count < self.s.confirm_samples:
+            return False
+        edge_x = self.obstacle["edge_x"]
+        self.enter(DITCH_CROSSING, t)
+        self.obstacle = {"edge_x": edge_x, "far_x": self.middle_x + e1.x}
+        return True
 
     def descent_front_extension(self) -> float:
         """Lowered steeply, the front module's nose (its body reaches half its length ahead of the
@@ -453,8 +489,9 @@ class Controller:
         level = abs(sensors["incl_rear_pitch"]) <= tol["level"]
         if self.rise_ahead(sensors):
             # A trench shorter than the vehicle: the front meets the far wall before the rear is
-            # down. The paper's Fig. 3 would pass through nominal, but nominal's estimates assume a
-            # level vehicle: the climb takes over here, the rear still up on the near side.
+            # down. The paper's Fig. 3 would pass through nominal, but nominal retracts the modules
+            # and drives the rear wheels alone: the climb takes over here, the rear still up on the
+            # near side.
             self.enter(STEP_CLIMB, t)
             self.obstacle = {"wall_x": self.middle_x + self.world_estimate(sensors, 2).x}
             return self.climb_counterweight(t, sensors)

@@ -174,6 +174,20 @@ def test_a_step_starts_the_step_climb_with_the_front_wheels_short_of_it(height):
     assert 0.1 < wall - front_rim < 0.3
 
 
+@pytest.mark.parametrize("pitch_deg", [6.0, -6.0])
+def test_a_pitched_vehicle_with_its_front_level_on_flat_ground_stays_nominal(pitch_deg):
+    # rear wheels still below a step behind it (pitched up) or still on the corner of a drop
+    # (down), the front module level: measured against the bend alone, this level ground read as
+    # a drop or a step
+    ctrl = Controller(settings())
+    vehicle = LevelVehicle(FLAT)
+    vehicle.pitch, vehicle.bend = math.radians(pitch_deg), math.radians(-pitch_deg)
+    for k in range(10):
+        out = ctrl.step(k * PERIOD, vehicle.sensors())
+        assert out["mode"] == NOMINAL
+    assert out["H_2"] == pytest.approx(0.0, abs=1e-9)
+
+
 @pytest.mark.parametrize("depth,mode", [(0.15, STEP_DESCENT), (0.25, STEP_DESCENT), (0.50, STEP_DESCENT),
                                         (1.00, EMERGENCY_STOP)])
 def test_a_drop_starts_the_descent_or_the_emergency_stop_beyond_056(depth, mode):
@@ -194,9 +208,28 @@ def test_a_ditch_seen_by_both_rangefinders_starts_the_ditch_crossing(width):
     assert ctrl.obstacle["far_x"] - ctrl.obstacle["edge_x"] == pytest.approx(width, abs=0.02)
 
 
+def test_a_narrow_ditch_is_a_ditch_though_rangefinder_2_meets_its_far_wall_above_minus_r():
+    ctrl, vehicle, out, _ = drive_to_mode(ditch_profile(2.0, 0.2, 0.34))
+    assert out["mode"] == DITCH_CROSSING
+    assert -R < out["H_2"] < -R / 2
+    assert ctrl.obstacle["far_x"] - ctrl.obstacle["edge_x"] == pytest.approx(0.2, abs=0.02)
+
+
+def test_a_far_wall_seen_only_while_the_descent_closes_on_the_edge_makes_it_a_ditch():
+    edge, width = 2.0, 0.65
+    ctrl, vehicle, out, t = drive_to_mode(ditch_profile(edge, width, 0.3))
+    assert out["mode"] == STEP_DESCENT   # rangefinder 1 met the far wall at the bottom's level
+    out, _ = run(ctrl, vehicle, 2000, t0=t, until=lambda o: o["mode"] != STEP_DESCENT)
+    assert out["mode"] == DITCH_CROSSING
+    assert ctrl.obstacle["far_x"] - ctrl.obstacle["edge_x"] == pytest.approx(width, abs=0.02)
+    assert vehicle.x < edge
+
+
 def test_a_ditch_wider_than_the_extended_spacing_is_a_descent():
-    ctrl, vehicle, out, _ = drive_to_mode(ditch_profile(2.0, 1.5, 0.3))
+    ctrl, vehicle, out, t = drive_to_mode(ditch_profile(2.0, 1.5, 0.3))
     assert out["mode"] == STEP_DESCENT
+    out, _ = run(ctrl, vehicle, 2000, t0=t, until=lambda o: o["stage"] >= 2)   # on to the edge
+    assert (out["mode"], out["stage"]) == (STEP_DESCENT, 2)
     ctrl, vehicle, out, _ = drive_to_mode(ditch_profile(2.0, 0.95, 0.6))
     assert out["mode"] == EMERGENCY_STOP  # a 0.6 m descent
 
@@ -249,6 +282,22 @@ def test_a_step_too_high_ends_in_emergency_stop_while_lifting():
     assert all(ramp.value == 0.0 for ramp in ctrl.drives.speed_ramps.values())  # every wheel held
 
 
+@pytest.mark.parametrize("start_pitch_deg,mode", [(0.0, EMERGENCY_STOP), (-14.0, STEP_CLIMB)])
+def test_landing_the_front_judges_the_middle_axles_rise_from_where_the_stage_began(start_pitch_deg, mode):
+    # a 0.2 m wall: the middle module, rear extended, should pitch up about 14 deg as it rises; 3 deg
+    # from level is a missed top, 3 deg from 14 deg nose down (out of a trench) is the rise
+    ctrl = Controller(settings())
+    ctrl.enter(STEP_CLIMB, 0.0)
+    ctrl.stage = ctrl.stages[STEP_CLIMB].index(ctrl.climb_land_front)
+    ctrl.obstacle = {"wall_x": 1.0, "height": 0.2, "lift": 0.6}
+    vehicle = LevelVehicle(FLAT)
+    vehicle.ext_front = vehicle.ext_rear = EXT_MAX
+    vehicle.pitch, vehicle.bend = math.radians(start_pitch_deg), math.radians(40)
+    ctrl.step(0.0, vehicle.sensors())
+    vehicle.pitch, vehicle.bend = math.radians(3), math.radians(-8)  # front module level again
+    assert ctrl.step(0.01, vehicle.sensors())["mode"] == mode
+
+
 # -- Fig. 3: back to nominal after each mode's last stage -------------------------------------------
 def in_last_stage(mode, obstacle):
     ctrl = Controller(settings())
@@ -271,6 +320,19 @@ def test_climb_ends_in_nominal_once_the_rear_module_is_up_and_retracted():
     sensors.update(ext_rear=0.0, incl_rear_pitch=math.radians(1))
     ctrl.step(0.01, sensors)
     assert ctrl.step(0.02, sensors)["mode"] == NOMINAL
+
+
+def test_after_a_small_step_the_climb_waits_until_the_rear_wheels_are_up():
+    # 0.05 m: with the rear wheels below it the retracted vehicle is pitched 4.8 deg, less once
+    # they press on its corner; 3 deg is inside the 4 deg level tolerance, but not level here
+    ctrl = in_last_stage(STEP_CLIMB, {"wall_x": 1.0, "height": 0.05, "lift": 0.2})
+    sensors = LevelVehicle(FLAT).sensors()
+    sensors.update(incl_rear_pitch=math.radians(3))
+    for k in range(5):
+        assert ctrl.step(k * 0.01, sensors)["mode"] == STEP_CLIMB
+    sensors.update(incl_rear_pitch=math.radians(0.5))
+    ctrl.step(0.05, sensors)
+    assert ctrl.step(0.06, sensors)["mode"] == NOMINAL
 
 
 def test_descent_ends_in_nominal_when_rangefinder_3_sees_ground_under_the_level_rear_wheels():

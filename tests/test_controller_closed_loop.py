@@ -1,6 +1,6 @@
 """The situational controller on the real plant (Exudyn), closed loop at 0.01 s: the capability
-targets. Two short cases run always; the whole table (every obstacle at friction 0.3, 0.5, 0.7)
-is slow."""
+targets. A few short cases run always (among them the obstacles that once ended in a false
+emergency stop); the whole table (every obstacle at friction 0.3, 0.5, 0.7) is slow."""
 from __future__ import annotations
 
 import math
@@ -49,6 +49,31 @@ def test_emergency_stop_before_a_070_step():
 
 def test_climbs_a_025_step_at_friction_03():
     check(closed_loop({"type": "step", "x": OBSTACLE_X, "height": 0.25}, friction=0.3), "completed")
+
+
+def test_a_005_step_is_climbed_and_the_rear_wheels_follow_at_friction_03():
+    # r/4, the smallest step the climb handles: pitched less than the level tolerance with its rear
+    # wheels still below, the vehicle once left the climb too early and saw a false descent.
+    check(closed_loop({"type": "step", "x": OBSTACLE_X, "height": 0.05}, friction=0.3), "completed")
+
+
+def test_a_trench_shorter_than_the_vehicle_is_crossed_at_friction_03():
+    # 1.1 m wide, 0.2 m deep: the front meets the far wall with the rear still up on the near
+    # side, the middle module pitched down; the climb from there once took its rise as missed.
+    check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.2, "width": 1.1}, friction=0.3), "completed")
+
+
+def test_a_ditch_whose_far_wall_is_first_seen_at_its_bottom_is_crossed_at_friction_03():
+    # 0.65 m wide, 0.3 m deep: rangefinder 1 first meets the far wall 1.4 cm above the bottom, no
+    # wall yet; as the descent closes on the edge its hit point climbs the wall and the ditch
+    # crossing takes over (the descent once drove into the ditch and timed out).
+    check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.3, "width": 0.65}, friction=0.3), "completed")
+
+
+def test_a_narrow_ditch_whose_far_wall_hides_its_bottom_is_crossed_at_friction_03():
+    # 0.2 m wide, 0.34 m deep: rangefinder 2 meets the far wall at -0.19 m, above -r; as a descent
+    # (the paper's ditch test wants deeper than r) the middle axle waited for a drop it never got.
+    check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.34, "width": 0.2}, friction=0.3), "completed")
 
 
 TARGETS = [
