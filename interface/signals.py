@@ -27,8 +27,6 @@ def _wheels(prefix: str, unit: str, what: str) -> list[Signal]:
     return [Signal(f"{prefix}_{i}", unit, f"{what}, wheel {i} ({side})") for i, side in enumerate(sides, 1)]
 
 
-# A range reads [sensors] range_max when its beam hits nothing within it, and 0 when the target
-# is closer than range_min or the emitter is inside the ground (vehicles/reference.toml).
 SENSORS: tuple[Signal, ...] = (
     Signal("range_1", "m", "rangefinder 1, front module, beam 30 deg below the module axis"),
     Signal("range_2", "m", "rangefinder 2, front module, beam 45 deg below the module axis"),
