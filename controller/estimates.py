@@ -10,17 +10,12 @@ class Estimate:
     H: float        # predicted height of the beam's hit point above the reference wheels' contact, formula (1)
     L: float        # predicted horizontal distance from the emission point to the hit point, formula (2)
     x: float        # horizontal distance from the reference axle to the hit point (l cos(alpha) + L)
-    hit: bool       # False when the beam returned nothing (range_max) or no distance (below range_min)
+    hit: bool       # False when the beam returned nothing (range_max)
 
 
-def estimate(r: float, l: float, d: float, alpha: float, theta: float, range_max: float = math.inf,
-             range_min: float = 0.0) -> Estimate:
+def estimate(r: float, l: float, d: float, alpha: float, theta: float, range_max: float = math.inf) -> Estimate:
     """r wheel radius, l from the reference axle to the emission point along the module axis,
-    d the measured range, alpha the module's inclination, theta the beam's angle below the module axis.
-    A reading below range_min (the emitter against or inside a wall) measures no distance: it is
-    taken as no return, as a dropout is."""
-    if d < range_min:
-        d = range_max
+    d the measured range, alpha the module's inclination, theta the beam's angle below the module axis."""
     H = r + l * math.sin(alpha) + d * math.sin(alpha - theta)   # (1)
     L = d * math.cos(alpha - theta)                              # (2)
     return Estimate(H=H, L=L, x=l * math.cos(alpha) + L, hit=d < 0.999 * range_max)

@@ -30,7 +30,6 @@ class Vehicle:
     extension_force_max: float
     bend_torque_max: float
     range_max: float
-    range_min: float
     rangefinders: tuple[Rangefinder, Rangefinder, Rangefinder]
     module_length: float    # frame body of a module, centred on its axle
     module_height: float
@@ -117,7 +116,7 @@ def _vehicle(params: Mapping[str, Mapping[str, Any]]) -> Vehicle:
         wheel_radius=v["wheel_radius"], axle_spacing=v["axle_spacing"], extension_max=v["extension_max"],
         bend_min=math.radians(v["bend_min_deg"]), bend_max=math.radians(v["bend_max_deg"]),
         wheel_torque_max=v["wheel_torque_max"], extension_force_max=v["extension_force_max"],
-        bend_torque_max=v["bend_torque_max"], range_max=s["range_max"], range_min=s["range_min"],
+        bend_torque_max=v["bend_torque_max"], range_max=s["range_max"],
         rangefinders=tuple(Rangefinder(s[f"range_{i}_mount_x"], math.radians(s[f"range_{i}_angle_deg"]))
                            for i in (1, 2, 3)),
         module_length=v["module_length"], module_height=v["module_height"])

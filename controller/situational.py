@@ -85,20 +85,19 @@ class Controller:
     def front_estimate(self, sensors: Mapping[str, float], i: int, alpha: float) -> Estimate:
         finder = self.v.rangefinders[i - 1]
         l = self.v.axle_spacing + sensors["ext_front"] + finder.mount_x
-        return estimate(self.v.wheel_radius, l, sensors[f"range_{i}"], alpha, finder.angle, self.v.range_max,
-                        self.v.range_min)
+        return estimate(self.v.wheel_radius, l, sensors[f"range_{i}"], alpha, finder.angle, self.v.range_max)
 
     def rear_estimate(self, sensors: Mapping[str, float]) -> Estimate:
         finder = self.v.rangefinders[2]
         return estimate(self.v.wheel_radius, finder.mount_x, sensors["range_3"], 0.0, finder.angle,
-                        self.v.range_max, self.v.range_min)
+                        self.v.range_max)
 
     def rear_world_estimate(self, sensors: Mapping[str, float]) -> Estimate:
         """The rear beam in the world's vertical (alpha the rear module's measured pitch): H is
         the hit point's height above the rear wheels' lowest point."""
         finder = self.v.rangefinders[2]
         return estimate(self.v.wheel_radius, finder.mount_x, sensors["range_3"], sensors["incl_rear_pitch"],
-                        finder.angle, self.v.range_max, self.v.range_min)
+                        finder.angle, self.v.range_max)
 
     def world_estimate(self, sensors: Mapping[str, float], i: int) -> Estimate:
         """A front beam in the world's vertical: alpha is the front module's measured pitch, so H

@@ -24,7 +24,6 @@ _RANGES: dict[str, tuple[float | None, float | None]] = {
     "sensors.range_2_angle_deg": (0.0, 90.0),
     "sensors.range_3_angle_deg": (0.0, 90.0),
     "sensors.range_max": (0.1, 100.0),
-    "sensors.range_min": (0.0, 0.1),
     "sensors.range_dropout": (0.0, 1.0),
     "solver.step_size": (1e-5, 0.01),
     "solver.spectral_radius": (0.0, 1.0),

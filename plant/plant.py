@@ -308,25 +308,25 @@ class Plant:
         axles, rotations = self._kinematics.frames(q)
         axles_ahead, rotations_ahead = self._kinematics.frames(q_ahead)
         s = self._sensors
-        range_min, range_max = s["range_min"], s["range_max"]
+        range_max = s["range_max"]
 
-        ranges, inside = [], []
+        ranges = []
         for module, mount, beam_x, beam_z in self._rangefinders:
             axle, rotation = axles[module], rotations[module]
             origin_x, origin_z = axle[0] + mount * rotation[0][0], axle[2] + mount * rotation[2][0]
-            inside.append(self._profile.is_inside(origin_x, origin_z))  # an emitter pressed into a wall
-            ranges.append(0.0 if inside[-1] else self._profile.ray_cast(
+            if self._profile.is_inside(origin_x, origin_z):  # an emitter pressed into a wall reads 0
+                ranges.append(0.0)
+                continue
+            ranges.append(self._profile.ray_cast(
                 origin_x, origin_z,
                 rotation[0][0] * beam_x + rotation[0][2] * beam_z, rotation[2][0] * beam_x + rotation[2][2] * beam_z,
                 range_max))
         if s["range_noise_std"] > 0:
             ranges = [r + noise for r, noise in zip(ranges, self._rng.normal(0.0, s["range_noise_std"], 3).tolist())]
-        # too close to measure reads 0, nothing within range_max reads range_max
-        ranges = [0.0 if too_close or r < range_min else range_max if r > range_max else r
-                  for r, too_close in zip(ranges, inside)]
         if s["range_dropout"] > 0:
             lost = (self._rng.random(3) < s["range_dropout"]).tolist()
             ranges = [range_max if dropped else r for r, dropped in zip(ranges, lost)]
+        ranges = [0.0 if r < 0.0 else range_max if r > range_max else r for r in ranges]
 
         inclinations = [*pitch_roll(rotations[0]), *pitch_roll(rotations[2])]
         if s["inclinometer_noise_std"] > 0:

@@ -131,13 +131,6 @@ def test_estimate_hand_computed_values():
     assert not estimate(0.2, 0.85, RANGE_MAX, 0.0, 0.5, RANGE_MAX).hit
 
 
-def test_a_reading_below_the_minimum_range_is_no_return():
-    # the emitter against or inside a wall reads 0: no distance, taken as no return
-    blind = estimate(0.2, 0.85, 0.0, 0.0, 0.5, RANGE_MAX, 0.02)
-    assert blind == estimate(0.2, 0.85, RANGE_MAX, 0.0, 0.5, RANGE_MAX, 0.02) and not blind.hit
-    assert estimate(0.2, 0.85, 0.03, 0.0, 0.5, RANGE_MAX, 0.02).hit
-
-
 def test_controller_estimates_use_each_rangefinders_geometry():
     ctrl = Controller(settings())
     vehicle = LevelVehicle(FLAT)
