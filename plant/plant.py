@@ -313,12 +313,8 @@ class Plant:
         ranges = []
         for module, mount, beam_x, beam_z in self._rangefinders:
             axle, rotation = axles[module], rotations[module]
-            origin_x, origin_z = axle[0] + mount * rotation[0][0], axle[2] + mount * rotation[2][0]
-            if self._profile.is_inside(origin_x, origin_z):  # an emitter pressed into a wall reads 0
-                ranges.append(0.0)
-                continue
             ranges.append(self._profile.ray_cast(
-                origin_x, origin_z,
+                axle[0] + mount * rotation[0][0], axle[2] + mount * rotation[2][0],
                 rotation[0][0] * beam_x + rotation[0][2] * beam_z, rotation[2][0] * beam_x + rotation[2][2] * beam_z,
                 range_max))
         if s["range_noise_std"] > 0:

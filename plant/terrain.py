@@ -49,15 +49,6 @@ class Profile:
         xs, zs = self.points[:, 0], self.points[:, 1]
         return float(np.interp(x, xs, zs))
 
-    def is_inside(self, x: float, z: float) -> bool:
-        """Whether the point lies in the ground: below the profile (where a wall stands
-        exactly at x, below the level that follows it)."""
-        index = bisect_right(self._xs, x) - 1  # the last vertex at or before x
-        if index < 0 or index >= len(self._segments):  # beyond either end: its level goes on
-            return z < self.points[0 if index < 0 else -1, 1]
-        start_x, start_z, extent_x, extent_z, _, _ = self._segments[index]  # not a wall: x < its end
-        return z < start_z + extent_z * (x - start_x) / extent_x
-
     def _first_ending_after(self, x: float) -> int:
         """Index of the first segment that ends at or beyond x (the last segment if none does)."""
         return bisect_left(self._xs, x, 1, len(self._segments)) - 1

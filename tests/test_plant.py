@@ -195,20 +195,6 @@ def test_nothing_in_range_reads_range_max():
     plant.close()
 
 
-def test_a_rangefinder_inside_a_wall_reads_zero():
-    """Front wheels pressed against a wall higher than the module: the front emitters, 5 cm
-    ahead of the wheel rim, are inside the wall, where a real rangefinder reads about 0 (not
-    the "nothing in range" of range_max). The module bodies are shortened so that the wheels,
-    not the body's nose, touch the wall."""
-    plant = Plant(scenario(obstacles=[{"type": "step", "x": 1.55, "height": 0.5}], vehicle={"module_length": 0.3}))
-    out = run(plant, 1.5, dict.fromkeys(WHEEL_TORQUES, 10.0))
-    front_axle_x = plant.geometry()["wheel_centres"][0][0]
-    assert front_axle_x == pytest.approx(1.55 - 0.2, abs=0.01)  # the wheels touch the wall
-    assert out["range_1"] == 0.0 and out["range_2"] == 0.0
-    assert 0.0 < out["range_3"] < plant._params["sensors"]["range_max"]  # the rear one sees the ground
-    plant.close()
-
-
 @pytest.mark.parametrize("command, signal, limit_key, sign", [
     (FORCE_EXT_FRONT, "ext_front", "extension_max", 1.0),
     (FORCE_EXT_FRONT, "ext_front", None, -1.0),

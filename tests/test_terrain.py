@@ -120,15 +120,3 @@ def test_normal_forces_count_every_overlapped_segment_once(course):
 def test_a_profile_running_backwards_is_refused():
     with pytest.raises(ValueError, match="never decrease"):
         Profile(np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 0.1]]))
-
-
-def test_a_point_is_inside_the_ground_exactly_when_it_is_below_the_profile(course):
-    points, course = course
-    rng = np.random.default_rng(5)
-    xs = rng.uniform(points[0, 0] - 1.0, points[-1, 0] + 1.0, 2000)
-    zs = rng.uniform(-0.6, 0.6, 2000)
-    ground = np.interp(xs, points[:, 0], points[:, 1])  # exact off the walls, which are measure zero
-    assert [course.is_inside(x, z) for x, z in zip(xs, zs)] == (zs < ground).tolist()
-    # on the ditch's near wall: inside below the floor that follows it, outside above
-    assert course.is_inside(3.0, -0.5) and not course.is_inside(3.0, -0.3)
-    assert course.is_inside(points[0, 0] - 1.0, points[0, 1] - 0.01)  # beyond the ends the level goes on
