@@ -42,10 +42,10 @@ def main() -> None:
                 rtf[coupling].append(summary["real_time_factor"])
                 outcome[coupling] = (summary["outcome"], summary["sim_time"])
     print(f"scenario {scenario['name']}, {args.repeats} repeats each, alternating")
-    print(f"{'coupling':<12}{'outcome':<16}{'sim time [s]':>14}{'RTF median':>12}{'RTF all':>30}")
+    print(f"{'coupling':<12}{'outcome':<16}{'sim time [s]':>14}{'RTF median':>12}  {'RTF all'}")
     for coupling, values in rtf.items():
         print(f"{coupling:<12}{outcome[coupling][0]:<16}{outcome[coupling][1]:>14.2f}"
-              f"{statistics.median(values):>12.2f}{'  '.join(f'{v:.2f}' for v in values):>30}")
+              f"{statistics.median(values):>12.2f}  {'  '.join(f'{v:.2f}' for v in values)}")
     ratio = statistics.median(rtf["cosim"]) / statistics.median(rtf["standalone"])
     print(f"cosim / standalone real-time factor: {ratio:.3f} (target at least {TARGET})")
 

@@ -1,8 +1,9 @@
 """The cosim coupling of a vehicle run: plant and controller FMUs under the generic master.
 
 Writes the run's SSP directory (the .ssd, the FMUs and the scenario inside it) to <out>/ssp and
-the master's own record (`component.variable` columns) to <out>/cosim; hands the run's rows to
-`on_row` by plain signal names, as the standalone run does.
+the master's summary to <out>/cosim; hands the run's rows to `on_row` by plain signal names, as
+the standalone run does. The master keeps no record of its own: the run's trajectory holds every
+value (`python -m cosim simulate <out>/ssp` writes one, `component.variable` columns).
 """
 from __future__ import annotations
 
@@ -32,7 +33,7 @@ def simulate_cosim(scenario_toml: str, end_time: float, step_size: float, contro
                                 stop_time=end_time, step_size=step_size)
     realign = _Realign(on_row)
     summary = simulate_ssp(ssp_dir, algorithm=ALGORITHM, out_dir=out / "cosim", fmu_overrides=fmu_overrides,
-                           on_row=realign)
+                           on_row=realign, record=False)
     realign.flush()
     summary["ssp"] = str(ssp_dir)
     if summary["outcome"] == "fault":
@@ -50,12 +51,17 @@ class _Realign:
         self.pending: tuple[float, dict[str, float]] | None = None
         self.last_controller: dict[str, float] = {}
         self.stopped = False
+        self._names: dict[str, tuple[bool, str]] = {}  # column -> (a controller's?, plain name)
 
     def __call__(self, t: float, values: Mapping[str, float]) -> bool:
         plant, controller = {}, {}
+        names = self._names
         for column, value in values.items():
-            component, name = column.split(".", 1)
-            (controller if component == "controller" else plant)[name] = value
+            if column not in names:
+                component, name = column.split(".", 1)
+                names[column] = (component == "controller", name)
+            of_controller, name = names[column]
+            (controller if of_controller else plant)[name] = value
         self.last_controller = controller
         if self.pending is not None:
             pending_t, pending_plant = self.pending

@@ -419,12 +419,14 @@ def simulate_ssp(ssp_dir: str | Path, stop_time: float | None = None, step_size:
                  algorithm: str = "jacobi", out_dir: str | Path | None = None,
                  fmu_overrides: Mapping[str, str | Path] | None = None,
                  progress: Callable[[float], Any] | None = None,
-                 on_row: Callable[[float, Mapping[str, float]], bool] | None = None) -> dict[str, Any]:
+                 on_row: Callable[[float, Mapping[str, float]], bool] | None = None,
+                 record: bool = True) -> dict[str, Any]:
     """Run the SSP in `ssp_dir` from its DefaultExperiment start time to `stop_time` with macro step
-    `step_size` (both default to the DefaultExperiment), writing trajectory.csv and summary.json
-    into `out_dir` (default: ./simulate-<ssp name>). `fmu_overrides` puts other FMU files in place
-    of components. `progress(t)` is called after every step; `on_row(t, {column: value})` with
-    every row written, and when it returns True the run ends there (outcome "stopped").
+    `step_size` (both default to the DefaultExperiment), writing trajectory.csv (the record, unless
+    `record` is False: a caller that keeps the rows itself) and summary.json into `out_dir`
+    (default: ./simulate-<ssp name>). `fmu_overrides` puts other FMU files in place of components.
+    `progress(t)` is called after every step; `on_row(t, {column: value})` with every row, and when
+    it returns True the run ends there (outcome "stopped").
 
     Returns the summary. A failing FMU ends the run early with outcome "fault"; a broken SSP or FMU
     file or a mismatched interface raises CosimError (after writing summary.json)."""
@@ -456,7 +458,7 @@ def simulate_ssp(ssp_dir: str | Path, stop_time: float | None = None, step_size:
                 slave.load(unzip_root)
             routes = _prepare_routes(system, slaves)
             columns = [f"{s.name}.{n}" for s in slaves.values() for n in s.column_names]
-            writer = TrajectoryWriter(out_dir / "trajectory.csv", columns)
+            writer = TrajectoryWriter(out_dir / "trajectory.csv", columns) if record else None
             _initialize(system, slaves, routes, start_time, stop_time)
         except CosimError as error:
             summary["reason"] = str(error)
@@ -619,10 +621,11 @@ def _initialize(system: SystemStructure, slaves: Mapping[str, _Slave], routes: l
         slave.read_outputs(start_time)
 
 
-def _write_row(writer: TrajectoryWriter, columns: list[str], slaves: Mapping[str, _Slave],
+def _write_row(writer: TrajectoryWriter | None, columns: list[str], slaves: Mapping[str, _Slave],
                sim_time: float) -> dict[str, float]:
     row = dict(zip(columns, (v for slave in slaves.values() for v in slave.output_values())))
-    writer.write(sim_time, row)
+    if writer is not None:
+        writer.write(sim_time, row)
     return row
 
 

@@ -43,6 +43,8 @@ class TrajectoryWriter:
 
 
 def _fmt(value: float) -> str:
+    if type(value) is float:  # nearly every value: the shortest text that reads back the same
+        return repr(value)
     if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
         return str(int(value))
     return repr(float(value))

@@ -6,10 +6,10 @@ Each step hands the controller the sensors sampled at the step's start and holds
 returns over the next step. Parameters: the scenario (TOML text of a scenario file: the cruise speed and its
 [controller] overrides), the vehicle file and the controller settings file (defaults: bundled).
 """
-from pythonfmu import Fmi2Causality, Fmi2Slave
+from pythonfmu import Fmi2Causality
 
 from controller import Controller as SituationalController, load_settings
-from fmu_ports import BUNDLED_VEHICLE, bundled_or_given, hold_namespace, register_parameter, register_signals, store
+from fmu_ports import BUNDLED_VEHICLE, SignalSlave, bundled_or_given, hold_namespace, register_parameter, register_signals, store
 from interface.config import parse_toml
 from interface.scenario import scenario_from_dict
 from interface.signals import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
@@ -20,7 +20,7 @@ SCENARIO_SOURCE = "controller FMU parameter 'scenario'"
 hold_namespace(globals())  # see fmu_ports
 
 
-class Controller(Fmi2Slave):
+class Controller(SignalSlave):
     description = "Situational controller of the six-wheeled vehicle: modes, stages, PID drives"
     controller_class = SituationalController
 

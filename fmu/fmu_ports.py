@@ -10,7 +10,43 @@ import sys
 import threading
 from pathlib import Path
 
-from pythonfmu import Fmi2Causality, Fmi2Variability, Integer, Real, String
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+
+
+class SignalSlave(Fmi2Slave):
+    """A slave whose Real and Integer values are read and written in lists a master repeats every
+    step: pythonfmu looks up and type-checks each variable on every call, here each list is
+    checked once (pythonfmu's own check, which raises TypeError) and its getters or setters kept."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._accessors = {}  # (kind, value references) -> getters or setters
+
+    def _checked(self, kind: str, vrs, check) -> list:
+        key = (kind, tuple(vrs))
+        accessors = self._accessors.get(key)
+        if accessors is None:
+            check()
+            side = "getter" if kind.startswith("get") else "setter"
+            accessors = self._accessors[key] = [getattr(self.vars[vr], side) for vr in vrs]
+        return accessors
+
+    def get_real(self, vrs):
+        return [float(get()) for get in self._checked("get_real", vrs, lambda: super(SignalSlave, self).get_real(vrs))]
+
+    def get_integer(self, vrs):
+        return [int(get()) for get in self._checked("get_integer", vrs,
+                                                     lambda: super(SignalSlave, self).get_integer(vrs))]
+
+    def set_real(self, vrs, values):
+        setters = self._checked("set_real", vrs, lambda: super(SignalSlave, self).set_real(vrs, values))
+        for set_value, value in zip(setters, values):
+            set_value(value)
+
+    def set_integer(self, vrs, values):
+        setters = self._checked("set_integer", vrs, lambda: super(SignalSlave, self).set_integer(vrs, values))
+        for set_value, value in zip(setters, values):
+            set_value(value)
 
 
 def register_signals(slave, signals, causality, values: dict) -> None:

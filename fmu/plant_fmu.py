@@ -5,9 +5,9 @@ Parameters: the scenario (required; the TOML text of a scenario file, so that an
 carries it wherever it goes), the vehicle file (default: the bundled reference
 vehicle), and solver settings that override the files' [solver] table when set.
 """
-from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+from pythonfmu import Fmi2Causality, Real
 
-from fmu_ports import BUNDLED_VEHICLE, bundled_or_given, hold_namespace, register_parameter, register_signals, store
+from fmu_ports import BUNDLED_VEHICLE, SignalSlave, bundled_or_given, hold_namespace, register_parameter, register_signals, store
 from interface.config import parse_toml
 from interface.scenario import scenario_from_dict
 from interface.signals import PLANT_INPUTS, PLANT_OUTPUTS
@@ -18,7 +18,7 @@ SCENARIO_SOURCE = "plant FMU parameter 'scenario'"
 hold_namespace(globals())  # see fmu_ports
 
 
-class Plant(Fmi2Slave):
+class Plant(SignalSlave):
     description = "Six-wheeled vehicle with a transformable frame on the scenario's terrain (Exudyn)"
     # Solver settings of this FMU when its parameters are left unset ("" and 0: as the files say).
     default_integrator = ""

@@ -273,3 +273,29 @@ def test_no_fmu_library_touches_freed_memory_at_exit(project_fmus, tmp_path):
     reports = "\n".join(lines).split("\n\n")  # valgrind separates its reports by empty lines
     assert any("ERROR SUMMARY:" in report for report in reports)  # it did check the run
     assert [r for r in reports if r.startswith("Invalid") and "/binaries/linux64/" in r] == []
+
+
+def test_the_kept_accessors_give_what_pythonfmu_gives_and_keep_its_type_check(monkeypatch):
+    monkeypatch.syspath_prepend(str(REPO_ROOT / "fmu"))
+    for module in ("controller_fmu", "fmu_ports"):  # FMUs loaded later import their own copies
+        if module not in sys.modules:
+            monkeypatch.setitem(sys.modules, module, None)
+            monkeypatch.delitem(sys.modules, module)
+    from pythonfmu import Fmi2Slave, Integer, Real
+
+    from controller_fmu import Controller
+
+    slave = Controller(instance_name="accessors", resources=str(REPO_ROOT))
+    reals = [vr for vr, v in slave.vars.items() if isinstance(v, Real) and v.getter is not None]
+    integers = [vr for vr, v in slave.vars.items() if isinstance(v, Integer)]
+    inputs = [vr for vr, v in slave.vars.items() if isinstance(v, Real) and v.setter is not None]
+    assert reals and integers and inputs
+    for _ in range(2):  # the first call checks and keeps, the second uses what it kept
+        slave.set_real(inputs, [0.5 + i for i in range(len(inputs))])
+        assert slave.get_real(reals) == Fmi2Slave.get_real(slave, reals)
+        assert slave.get_integer(integers) == Fmi2Slave.get_integer(slave, integers)
+    assert [slave.vars[vr].getter() for vr in inputs] == [0.5 + i for i in range(len(inputs))]
+    with pytest.raises(TypeError):
+        slave.get_real(integers[:1])
+    with pytest.raises(TypeError):
+        slave.get_integer(reals[:1])

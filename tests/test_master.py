@@ -126,6 +126,17 @@ def test_on_row_sees_every_row_and_can_end_the_run(oscillator_ssp, tmp_path):
     assert rows["b.x"][-1] < -0.5 <= rows["b.x"][-2]
 
 
+def test_without_the_record_on_row_still_sees_every_row(oscillator_ssp, tmp_path):
+    recorded = simulate_ssp(oscillator_ssp, out_dir=tmp_path / "recorded")
+    seen = []
+    summary = simulate_ssp(oscillator_ssp, out_dir=tmp_path / "plain", record=False,
+                           on_row=lambda t, row: seen.append((t, row["b.x"])) and False)
+    assert summary["outcome"] == recorded["outcome"] == "completed"
+    assert not (tmp_path / "plain" / "trajectory.csv").exists() and (tmp_path / "plain" / "summary.json").exists()
+    rows = read_trajectory(tmp_path / "recorded" / "trajectory.csv")
+    assert seen == list(zip(rows["time"], rows["b.x"]))
+
+
 def test_inline_parameter_values_are_read_too(oscillator_ssp, tmp_path):
     """SSP allows parameter values inside the .ssd: same system, same answer."""
     ssp = tmp_path / "inline"
