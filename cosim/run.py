@@ -18,7 +18,6 @@ from interface.scenario import scenario_from_dict
 from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, GROUND_TRUTH_NAMES, SENSOR_NAMES, mode_name
 
 from .outcome import OutcomeMonitor
-from .plots import filmstrip, signal_plot
 from .progress import ProgressLine
 from .trajectory import TrajectoryWriter, read_trajectory
 
@@ -96,6 +95,8 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if plots and writer.rows > 1:
+        from .plots import filmstrip, signal_plot  # matplotlib: a third of a second, only when drawing
+
         traj = read_trajectory(out / "trajectory.csv")
         title = f"{scn.name}: {summary['outcome']} ({coupling}, friction {scn.friction})"
         filmstrip(out / "filmstrip.png", traj, scn.profile, scn.params["vehicle"], title=title)
