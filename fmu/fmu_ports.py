@@ -22,7 +22,9 @@ class SignalSlave(Fmi2Slave):
         super().__init__(**kwargs)
         self._accessors = {}  # (kind, value references) -> getters or setters
 
-    def _checked(self, kind: str, vrs, check) -> list:
+    def _kept(self, kind: str, vrs, check) -> list:
+        """The getters or setters of the value references `vrs`, checked by pythonfmu's `check`
+        the first time this list comes."""
         key = (kind, tuple(vrs))
         accessors = self._accessors.get(key)
         if accessors is None:
@@ -32,19 +34,18 @@ class SignalSlave(Fmi2Slave):
         return accessors
 
     def get_real(self, vrs):
-        return [float(get()) for get in self._checked("get_real", vrs, lambda: super(SignalSlave, self).get_real(vrs))]
+        return [float(get()) for get in self._kept("get_real", vrs, lambda: Fmi2Slave.get_real(self, vrs))]
 
     def get_integer(self, vrs):
-        return [int(get()) for get in self._checked("get_integer", vrs,
-                                                     lambda: super(SignalSlave, self).get_integer(vrs))]
+        return [int(get()) for get in self._kept("get_integer", vrs, lambda: Fmi2Slave.get_integer(self, vrs))]
 
     def set_real(self, vrs, values):
-        setters = self._checked("set_real", vrs, lambda: super(SignalSlave, self).set_real(vrs, values))
+        setters = self._kept("set_real", vrs, lambda: Fmi2Slave.set_real(self, vrs, values))
         for set_value, value in zip(setters, values):
             set_value(value)
 
     def set_integer(self, vrs, values):
-        setters = self._checked("set_integer", vrs, lambda: super(SignalSlave, self).set_integer(vrs, values))
+        setters = self._kept("set_integer", vrs, lambda: Fmi2Slave.set_integer(self, vrs, values))
         for set_value, value in zip(setters, values):
             set_value(value)
 
