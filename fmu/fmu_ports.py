@@ -5,6 +5,7 @@ Bundled at the top of every project FMU's resources (hence the distinct module n
 """
 import atexit
 import ctypes
+import functools
 import os
 import sys
 import threading
@@ -82,9 +83,17 @@ def bundled_or_given(given: str, resources: str, bundled: str) -> Path:
 
 def store(values: dict, new: dict, signals) -> None:
     """values updated from `new` for every signal, Integer ones as int (FMI Integer needs one)."""
-    for signal in signals:
-        value = new[signal.name]
-        values[signal.name] = int(value) if signal.type == "Integer" else float(value)
+    reals, integers = _names_by_type(signals)
+    for name in reals:
+        values[name] = float(new[name])
+    for name in integers:
+        values[name] = int(new[name])
+
+
+@functools.cache
+def _names_by_type(signals) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The names of the Real and of the Integer signals (store runs every step)."""
+    return (tuple(s.name for s in signals if s.type != "Integer"), tuple(s.name for s in signals if s.type == "Integer"))
 
 
 # pythonfmu 0.7.0's FMU library, on every fmi2Instantiate, runs the slave module's code again in
