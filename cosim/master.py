@@ -286,7 +286,7 @@ class _Slave:
                 self._fail(sim_time, f"fmi2Get{type_name} returned {_status_name(status)}", status)
             # a sum is finite when every term is (a cheap test for few values); an overflowing
             # sum of finite values is told apart by the search
-            if type_name == "Real" and not math.isfinite(sum(values)):
+            if type_name == "Real" and not math.isfinite(sum(view.tolist())):
                 bad = np.flatnonzero(~np.isfinite(view))
                 if bad.size:
                     raise FmuFault(self.name, names[bad[0]], sim_time, f"output is {float(view[bad[0]])}")
@@ -303,7 +303,7 @@ class _Slave:
             self._fail(sim_time, f"fmi2DoStep returned {_status_name(status)}", status)
 
     def output_values(self) -> list:
-        return [value for _, _, values, _ in self.out.values() for value in values]
+        return [value for *_, view in self.out.values() for value in view.tolist()]
 
     def set_parameters(self, parameters: Mapping[str, tuple[str, str]]) -> None:
         for name, (type_name, text) in parameters.items():
