@@ -490,8 +490,8 @@ def _execute(jobs: list[dict[str, Any]], workers: int | None, scheduler: str | N
 
     # A run that kills its worker is a fault at once, not a retry on the next worker; and each
     # worker holds only the run it is running, so no other run dies with it. The workers' own
-    # profiler (a sample every 10 ms) and the 20 ms event-loop ticks took a tenth of the two
-    # cores from the runs (benchmarks/bench_batch.py: speed-up 1.57 with them, 1.92 without).
+    # profiler (a sample every 10 ms) and the 20 ms event-loop ticks took CPU from the runs
+    # (benchmarks/bench_batch.py on 2 cores: speed-up 1.57 with them, 1.67 to 1.79 without).
     with dask.config.set({"distributed.scheduler.allowed-failures": 0,
                           "distributed.scheduler.worker-saturation": 1.0,
                           "distributed.worker.profile.enabled": False,
