@@ -275,12 +275,11 @@ def test_no_fmu_library_touches_freed_memory_at_exit(project_fmus, tmp_path):
     assert [r for r in reports if r.startswith("Invalid") and "/binaries/linux64/" in r] == []
 
 
-def test_the_kept_accessors_give_what_pythonfmu_gives_and_keep_its_type_check(monkeypatch):
+def test_the_kept_accessors_give_what_pythonfmu_gives_and_keep_its_type_check(monkeypatch, request):
     monkeypatch.syspath_prepend(str(REPO_ROOT / "fmu"))
-    for module in ("controller_fmu", "fmu_ports"):  # FMUs loaded later import their own copies
-        if module not in sys.modules:
-            monkeypatch.setitem(sys.modules, module, None)
-            monkeypatch.delitem(sys.modules, module)
+    imported_here = [module for module in ("controller_fmu", "fmu_ports") if module not in sys.modules]
+    # FMUs loaded later in the session import their own bundled copies
+    request.addfinalizer(lambda: [sys.modules.pop(module, None) for module in imported_here])
     from pythonfmu import Fmi2Slave, Integer, Real
 
     from controller_fmu import Controller
