@@ -15,7 +15,6 @@ from .master import simulate_ssp
 # The FMUs each controller choice of a run uses.
 CONTROLLER_FMUS = {"situational": "Controller", "baseline": "BaselineController"}
 PLANT_FMU = "Plant"
-ALGORITHM = "gauss-seidel"  # the controller steps first, as in the paper's control step
 
 
 class CosimRunFault(RuntimeError):
@@ -24,15 +23,16 @@ class CosimRunFault(RuntimeError):
 
 def simulate_cosim(scenario_toml: str, end_time: float, step_size: float, controller: str, out: Path,
                    on_row: Callable[[float, Mapping[str, float]], bool],
-                   fmu_overrides: Mapping[str, str | Path] | None = None) -> dict:
-    """Run the scenario (its TOML text) as a co-simulation; returns the master's summary with the
-    paths of the SSP directory and the FMUs used."""
+                   fmu_overrides: Mapping[str, str | Path] | None = None, algorithm: str = "gauss-seidel") -> dict:
+    """Run the scenario (its TOML text) as a co-simulation in the master's `algorithm` order
+    (Gauss-Seidel: the controller steps first, as in the paper's control step); returns the
+    master's summary with the paths of the SSP directory and the FMUs used."""
     from fmu.project_ssp import write_project_ssp
 
     ssp_dir = write_project_ssp(out / "ssp", scenario_toml, plant=PLANT_FMU, controller=CONTROLLER_FMUS[controller],
                                 stop_time=end_time, step_size=step_size)
     realign = _Realign(on_row)
-    summary = simulate_ssp(ssp_dir, algorithm=ALGORITHM, out_dir=out / "cosim", fmu_overrides=fmu_overrides,
+    summary = simulate_ssp(ssp_dir, algorithm=algorithm, out_dir=out / "cosim", fmu_overrides=fmu_overrides,
                            on_row=realign, record=False)
     realign.flush()
     summary["ssp"] = str(ssp_dir)

@@ -19,6 +19,7 @@ from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, GROUND_TRUTH_NAME
 
 from .outcome import OutcomeMonitor
 from .progress import ProgressLine
+from .standalone import ALGORITHMS
 from .trajectory import TrajectoryWriter, read_trajectory
 
 COLUMNS = (*SENSOR_NAMES, *COMMAND_NAMES, *GROUND_TRUTH_NAMES, *DIAGNOSTIC_NAMES)
@@ -30,17 +31,21 @@ SUCCESS = ("completed", "emergency_stop")
 
 def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosim", out_dir: str | Path | None = None,
                  controller: str = "situational", progress: bool = False, plots: bool = True,
-                 fmu_overrides: Mapping[str, str | Path] | None = None) -> dict[str, Any]:
+                 fmu_overrides: Mapping[str, str | Path] | None = None,
+                 algorithm: str = "gauss-seidel") -> dict[str, Any]:
     """Run one scenario (a file, or a dict as a scenario file holds it) and write trajectory.csv,
     summary.json and the pictures to `out_dir` (default results/runs/<name>-<timestamp>/).
     `fmu_overrides` (cosim only) puts other FMU files in place of the components "plant" and
-    "controller". Returns the summary. Bad input raises ConfigError before anything runs; a fault
+    "controller". `algorithm` is the order of the exchange, in either coupling: "gauss-seidel"
+    (the controller acts on the sensors of the same step) or "jacobi" (one step later). Returns the summary. Bad input raises ConfigError before anything runs; a fault
     during the run is recorded in the summary (outcome "fault") with everything simulated until
     then kept."""
     if coupling not in COUPLINGS:
         raise ConfigError("run", "coupling", f"expected one of {', '.join(COUPLINGS)}, got {coupling!r}")
     if controller not in CONTROLLERS:
         raise ConfigError("run", "controller", f"expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    if algorithm not in ALGORITHMS:
+        raise ConfigError("run", "algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
     text, source = scenario_text(scenario)
     scn = scenario_from_dict(parse_toml(text, source), source=source)
     # read before anything runs: a bad [controller] table fails here, naming the scenario
@@ -64,10 +69,12 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
         try:
             if coupling == "standalone":
                 from .standalone import simulate_standalone
-                simulate_standalone(scn, CONTROLLER_CLASSES[controller](settings), settings.period, on_row)
+                simulate_standalone(scn, CONTROLLER_CLASSES[controller](settings), settings.period, on_row,
+                                    algorithm=algorithm)
             else:
                 from .cosim_run import simulate_cosim
-                master = simulate_cosim(text, scn.end_time, settings.period, controller, out, on_row, fmu_overrides)
+                master = simulate_cosim(text, scn.end_time, settings.period, controller, out, on_row, fmu_overrides,
+                                        algorithm=algorithm)
                 extra = {"ssp": master["ssp"], "fmus": master["components"]}
         except (ArithmeticError, RuntimeError, ValueError, OSError) as error:  # a fault mid-run: keep what we have
             reason = f"{type(error).__name__}: {error}"
@@ -79,6 +86,7 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
         "scenario": scn.name,
         "scenario_file": scn.source,
         "coupling": coupling,
+        "algorithm": algorithm,
         "controller": controller,
         "outcome": "fault" if reason else (monitor.outcome or "timeout"),
         "reason": reason,

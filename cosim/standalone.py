@@ -1,4 +1,12 @@
-"""The standalone run: plant and controller coupled in one process, no FMU layer."""
+"""The standalone run: plant and controller coupled in one process, no FMU layer, in either of the
+master's orders, with the same trajectory as the co-simulation of that order:
+
+- "gauss-seidel": the controller steps on the sensors of time t, the plant then integrates over
+  [t, t + h] with those commands (the paper's control step);
+- "jacobi": both step from the values of time t, so the plant integrates over [t, t + h] with the
+  commands the controller computed from the sensors of t - h (one step of latency, as in any real
+  sampled loop and in libcosim); over the first step it has the FMU's initial commands, zero.
+"""
 from __future__ import annotations
 
 import math
@@ -7,18 +15,26 @@ from collections.abc import Callable, Mapping
 from interface.scenario import Scenario
 from interface.signals import COMMAND_NAMES, SENSOR_NAMES
 
+ALGORITHMS = ("gauss-seidel", "jacobi")
+
 
 class SignalFault(RuntimeError):
     """A part produced a value that is not a finite number."""
 
 
 def simulate_standalone(scenario: Scenario, controller, step_size: float,
-                        on_row: Callable[[float, Mapping[str, float]], bool]) -> float:
-    """Step plant and controller at `step_size` until `on_row(t, signals)` says stop (True)
-    or the scenario's end time passes. Returns the last simulated time."""
+                        on_row: Callable[[float, Mapping[str, float]], bool],
+                        algorithm: str = "gauss-seidel") -> float:
+    """Step plant and controller at `step_size` in `algorithm`'s order until `on_row(t, signals)`
+    says stop (True) or the scenario's end time passes. Each row holds the sensors of t and the
+    commands computed from them. Returns the last simulated time."""
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {algorithm!r} (expected {' or '.join(ALGORITHMS)})")
     from plant import Plant  # Exudyn is imported only by the run that needs it
 
     plant = Plant(scenario)
+    delayed = algorithm == "jacobi"
+    applied = dict.fromkeys(COMMAND_NAMES, 0.0)
     try:
         t = plant.time
         while True:
@@ -28,7 +44,9 @@ def simulate_standalone(scenario: Scenario, controller, step_size: float,
             _check_finite(t, row)
             if on_row(t, row) or t >= scenario.end_time - 1e-9:
                 return t
-            plant.set_inputs({name: commands[name] for name in COMMAND_NAMES})
+            current = {name: commands[name] for name in COMMAND_NAMES}
+            plant.set_inputs(applied if delayed else current)
+            applied = current
             plant.advance(step_size)
             t = plant.time
     finally:
