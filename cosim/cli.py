@@ -11,7 +11,9 @@ from interface.config import ConfigError
 from .batch import add_batch_command
 from .compare import add_compare_command
 from .course import add_course_command
+from .interrupts import Interrupted, stopped_by_signals
 from .master import CosimError, add_simulate_command, parse_fmu_overrides
+from .outdir import OutputError
 from .reference import add_reference_command
 from .run import CONTROLLERS, SUCCESS, run_scenario
 from .standalone import ALGORITHMS
@@ -33,6 +35,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     run.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel",
                      help="exchange order: gauss-seidel (the controller acts on the sensors of the same step) "
                           "or jacobi (one step of latency, as libcosim)")
+    run.add_argument("--overwrite", action="store_true",
+                     help="replace the files of an earlier run in --out (without it such a folder is refused)")
     run.add_argument("--no-plots", action="store_true", help="skip the filmstrip and the signal plot")
     run.add_argument("--fmu", action="append", default=[], metavar="NAME=PATH",
                      help="cosim: put another FMU in place of component NAME (plant or controller); repeatable")
@@ -46,10 +50,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     args = parser.parse_args(argv)
     try:
-        return args.handler(args)
-    except (ConfigError, CosimError) as error:
+        with stopped_by_signals():
+            return args.handler(args)
+    except (ConfigError, CosimError, OutputError) as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_FAULT
+    except Interrupted as interrupt:
+        print(f"{interrupt}" + (f": {interrupt.note}" if interrupt.note else ""), file=sys.stderr)
+        return interrupt.exit_code
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -57,7 +65,8 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError("command line", "--fmu", "swapping FMUs needs the cosim coupling (drop --standalone)")
     summary = run_scenario(args.scenario, coupling="standalone" if args.standalone else "cosim", out_dir=args.out,
                            controller=args.controller, progress=sys.stderr.isatty(), plots=not args.no_plots,
-                           fmu_overrides=parse_fmu_overrides(args.fmu), algorithm=args.algorithm)
+                           fmu_overrides=parse_fmu_overrides(args.fmu), algorithm=args.algorithm,
+                           overwrite=args.overwrite)
     shown = {k: summary[k] for k in ("scenario", "coupling", "algorithm", "outcome", "sim_time", "real_time_factor", "final_x",
                                      "modes_visited", "out_dir")}
     print(json.dumps(shown, indent=2))

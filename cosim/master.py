@@ -21,6 +21,7 @@ import functools
 import io
 import json
 import math
+import os
 import shutil
 import sys
 import tempfile
@@ -39,6 +40,8 @@ from fmpy.logging import addLoggerProxy
 from fmpy.ssp import ssd as fmpy_ssd
 from lxml import etree
 
+from .interrupts import deferred
+from .outdir import OwnedFolder, write_json
 from .progress import ProgressLine
 from .trajectory import TrajectoryWriter
 
@@ -234,6 +237,8 @@ class _Slave:
 
     def __init__(self, component: Component, fmu_path: Path, log: _FmuLog):
         self.name, self.fmu_path, self.log = component.name, fmu_path, log
+        if fmu_path.is_dir():
+            raise CosimError(f"component '{self.name}': {fmu_path} is a folder, expected an FMU file (a zip archive)")
         if not fmu_path.is_file():
             raise CosimError(f"component '{self.name}': FMU file {fmu_path} does not exist")
         try:
@@ -454,12 +459,14 @@ def simulate_ssp(ssp_dir: str | Path, stop_time: float | None = None, step_size:
             for component in system.components:
                 slaves[component.name] = _Slave(component, sources[component.name], log)
             check_interfaces(system, slaves)
-            for slave in slaves.values():
-                slave.load(unzip_root)
+            with deferred:  # an interrupt inside an FMU's code would be taken for its failure
+                for slave in slaves.values():
+                    slave.load(unzip_root)
             routes = _prepare_routes(system, slaves)
             columns = [f"{s.name}.{n}" for s in slaves.values() for n in s.column_names]
             writer = TrajectoryWriter(out_dir / "trajectory.csv", columns) if record else None
-            _initialize(system, slaves, routes, start_time, stop_time)
+            with deferred:
+                _initialize(system, slaves, routes, start_time, stop_time)
         except CosimError as error:
             summary["reason"] = str(error)
             raise
@@ -479,7 +486,8 @@ def simulate_ssp(ssp_dir: str | Path, stop_time: float | None = None, step_size:
                 if stopped:
                     break
                 next_time = grid[n]
-                macro_step(sim_time, step_size, next_time)
+                with deferred:
+                    macro_step(sim_time, step_size, next_time)
                 sim_time = next_time
                 summary.update(steps=n, sim_time=sim_time)
                 row = _write_row(writer, columns, slaves, sim_time)
@@ -491,17 +499,20 @@ def simulate_ssp(ssp_dir: str | Path, stop_time: float | None = None, step_size:
             summary["reason"] = str(fault)
         return summary
     except BaseException as error:  # interrupted, or a bug: the summary still says what happened
+        if isinstance(error, KeyboardInterrupt):
+            summary["outcome"] = "interrupted"
         summary["reason"] = summary["reason"] or f"{type(error).__name__}: {error}"
         raise
     finally:
         if writer is not None:
             writer.close()
-        for slave in slaves.values():
-            slave.close()
+        with deferred:
+            for slave in slaves.values():
+                slave.close()
         summary["wall_time"] = time.perf_counter() - wall_start
         if summary["wall_time"] > 0:
             summary["real_time_factor"] = (summary["sim_time"] - summary["start_time"]) / summary["wall_time"]
-        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        write_json(out_dir / "summary.json", summary)
 
 
 def _jacobi_step(slaves: list[_Slave], routes: list[_Route], sim_time: float, step_size: float,
@@ -528,14 +539,33 @@ def _gauss_seidel_step(sequence: list[tuple[_Slave, list[_Route]]], sim_time: fl
         slave.read_outputs(next_time)
 
 
+UNZIP_PREFIX = "cosim-fmus-"
+
+
 @functools.cache
 def _unzip_area() -> Path:
     """Where this process extracts FMUs, removed when it exits: not sooner, because pythonfmu FMUs
     import their bundled Python packages from there, and the interpreter may import more of them
-    (a submodule not loaded yet) after the run that extracted them has ended."""
-    area = Path(tempfile.mkdtemp(prefix="cosim-fmus-"))
+    (a submodule not loaded yet) after the run that extracted them has ended. Its name holds the
+    pid: the areas of processes that were killed (no exit handler ran) are removed here."""
+    root = Path(tempfile.gettempdir())
+    for stale in root.glob(f"{UNZIP_PREFIX}*-*"):
+        pid = stale.name[len(UNZIP_PREFIX):].split("-", 1)[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(stale, ignore_errors=True)
+    area = Path(tempfile.mkdtemp(prefix=f"{UNZIP_PREFIX}{os.getpid()}-", dir=root))
     atexit.register(shutil.rmtree, area, ignore_errors=True)
     return area
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
 
 
 def _experiment(system: SystemStructure, stop_time: float | None,
@@ -550,7 +580,9 @@ def _experiment(system: SystemStructure, stop_time: float | None,
                          f"osp:FixedStepAlgorithm baseStepSize annotation)")
     if not (math.isfinite(step) and step > 0):
         raise CosimError(f"step size must be a positive number, got {step}")
-    if not (math.isfinite(stop) and stop >= start):
+    if not math.isfinite(stop):
+        raise CosimError(f"stop time must be a finite number, got {stop}")
+    if stop < start:
         raise CosimError(f"stop time {stop} is before the start time {start}")
     n_steps = (stop - start) / step
     if abs(n_steps - round(n_steps)) > TIME_TOLERANCE * max(1.0, n_steps):
@@ -633,6 +665,7 @@ def _write_row(writer: TrajectoryWriter | None, columns: list[str], slaves: Mapp
 # Command line: `python -m cosim simulate SSP_DIR ...` (registered by cosim/cli.py)
 
 EXIT_OK, EXIT_FAULT = 0, 2
+SIMULATE_FILES = ("trajectory.csv", "summary.json")
 
 
 def add_simulate_command(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -643,6 +676,8 @@ def add_simulate_command(subparsers: argparse._SubParsersAction) -> argparse.Arg
     parser.add_argument("--step", type=float, help="macro step [s] (default: the DefaultExperiment's)")
     parser.add_argument("--algorithm", choices=ALGORITHMS, default="jacobi")
     parser.add_argument("--out", required=True, help="output folder for trajectory.csv and summary.json")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the files of an earlier run in --out (without it such a folder is refused)")
     parser.add_argument("--fmu", action="append", default=[], metavar="NAME=PATH",
                         help="use the FMU at PATH for component NAME (repeatable)")
     parser.set_defaults(handler=main_simulate)
@@ -668,9 +703,10 @@ def main_simulate(args: argparse.Namespace) -> int:
         return EXIT_FAULT
     progress = ProgressLine(args.stop_time or 0.0, enabled=sys.stderr.isatty() and args.stop_time is not None)
     try:
-        summary = simulate_ssp(args.ssp_dir, stop_time=args.stop_time, step_size=args.step,
-                               algorithm=args.algorithm, out_dir=args.out, fmu_overrides=overrides,
-                               progress=progress.update)
+        with OwnedFolder(args.out, SIMULATE_FILES, args.overwrite):
+            summary = simulate_ssp(args.ssp_dir, stop_time=args.stop_time, step_size=args.step,
+                                   algorithm=args.algorithm, out_dir=args.out, fmu_overrides=overrides,
+                                   progress=progress.update)
     except CosimError as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_FAULT

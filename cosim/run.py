@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import datetime as _dt
-import json
+import hashlib
 import time
 from collections.abc import Mapping
 from importlib import metadata
@@ -13,11 +13,13 @@ import tomli_w
 
 from controller import Controller, load_settings
 from controller.baseline import BaselineController
-from interface.config import REPO_ROOT, ConfigError, parse_toml
+from interface.config import REPO_ROOT, ConfigError, decode_text, parse_toml
 from interface.scenario import scenario_from_dict
 from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, GROUND_TRUTH_NAMES, SENSOR_NAMES, mode_name
 
+from .interrupts import Interrupted
 from .outcome import OutcomeMonitor
+from .outdir import OutputError, OwnedFolder, write_json
 from .progress import ProgressLine
 from .standalone import ALGORITHMS
 from .trajectory import TrajectoryWriter, read_trajectory
@@ -27,35 +29,50 @@ COUPLINGS = ("cosim", "standalone")
 CONTROLLER_CLASSES = {"situational": Controller, "baseline": BaselineController}
 CONTROLLERS = tuple(CONTROLLER_CLASSES)
 SUCCESS = ("completed", "emergency_stop")
+# What a run writes into its folder (and `cosim compare` beside it): an earlier run's are
+# refused, or removed with overwrite=True.
+RUN_FILES = ("trajectory.csv", "summary.json", "filmstrip.png", "signals.png", "ssp", "cosim", "compare")
 
 
 def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosim", out_dir: str | Path | None = None,
                  controller: str = "situational", progress: bool = False, plots: bool = True,
                  fmu_overrides: Mapping[str, str | Path] | None = None,
-                 algorithm: str = "gauss-seidel") -> dict[str, Any]:
+                 algorithm: str = "gauss-seidel", overwrite: bool = False) -> dict[str, Any]:
     """Run one scenario (a file, or a dict as a scenario file holds it) and write trajectory.csv,
     summary.json and the pictures to `out_dir` (default results/runs/<name>-<timestamp>/).
     `fmu_overrides` (cosim only) puts other FMU files in place of the components "plant" and
     "controller". `algorithm` is the order of the exchange, in either coupling: "gauss-seidel"
-    (the controller acts on the sensors of the same step) or "jacobi" (one step later). Returns the summary. Bad input raises ConfigError before anything runs; a fault
-    during the run is recorded in the summary (outcome "fault") with everything simulated until
-    then kept."""
+    (the controller acts on the sensors of the same step) or "jacobi" (one step later).
+    Returns the summary.
+
+    Bad input raises ConfigError before anything runs, and so does a folder that another run
+    holds or that holds an earlier run (unless `overwrite`: its files are removed first). A
+    fault during the run is recorded in the summary (outcome "fault") with everything simulated
+    until then kept; so is an interrupt (outcome "interrupted"), which is then raised again
+    (Interrupted). A summary that cannot be written raises OutputError and leaves none."""
     if coupling not in COUPLINGS:
         raise ConfigError("run", "coupling", f"expected one of {', '.join(COUPLINGS)}, got {coupling!r}")
     if controller not in CONTROLLERS:
         raise ConfigError("run", "controller", f"expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
     if algorithm not in ALGORITHMS:
         raise ConfigError("run", "algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
-    text, source = scenario_text(scenario)
+    text, source, digest = scenario_text(scenario)
     scn = scenario_from_dict(parse_toml(text, source), source=source)
     # read before anything runs: a bad [controller] table fails here, naming the scenario
     settings = load_settings(scn.params, scn.speed, overrides=scn.controller, overrides_source=scn.source)
     out = Path(out_dir) if out_dir is not None else default_out_dir(scn.name)
-    out.mkdir(parents=True, exist_ok=True)
+    with OwnedFolder(out, RUN_FILES, overwrite):
+        summary = _run_in(out, scn, text, digest, coupling, controller, settings, progress, plots, fmu_overrides,
+                          algorithm)
+    summary["out_dir"] = str(out)
+    return summary
 
+
+def _run_in(out: Path, scn, text: str, digest: str, coupling: str, controller: str, settings, progress: bool,
+            plots: bool, fmu_overrides, algorithm: str) -> dict[str, Any]:
     monitor = OutcomeMonitor(goal_x=scn.goal_x, end_time=scn.end_time)
     bar = ProgressLine(scn.end_time, enabled=progress)
-    reason, extra = None, {}
+    reason, extra, interrupt = None, {}, None
     last = {"t": 0.0, "x_rear": float("nan")}
     wall_start = time.perf_counter()
     with TrajectoryWriter(out / "trajectory.csv", COLUMNS) as writer:
@@ -76,7 +93,9 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
                 master = simulate_cosim(text, scn.end_time, settings.period, controller, out, on_row, fmu_overrides,
                                         algorithm=algorithm)
                 extra = {"ssp": master["ssp"], "fmus": master["components"]}
-        except (ArithmeticError, RuntimeError, ValueError, OSError) as error:  # a fault mid-run: keep what we have
+        except Interrupted as error:  # every whole row is kept; the summary says where it stopped
+            interrupt, reason = error, str(error)
+        except (ArithmeticError, RuntimeError, ValueError, OSError, OutputError) as error:  # a fault mid-run: keep what we have
             reason = f"{type(error).__name__}: {error}"
         finally:
             bar.close()
@@ -85,10 +104,11 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
     summary = {
         "scenario": scn.name,
         "scenario_file": scn.source,
+        "scenario_sha256": digest,
         "coupling": coupling,
         "algorithm": algorithm,
         "controller": controller,
-        "outcome": "fault" if reason else (monitor.outcome or "timeout"),
+        "outcome": "interrupted" if interrupt else "fault" if reason else (monitor.outcome or "timeout"),
         "reason": reason,
         "sim_time": last["t"],
         "wall_time": wall,
@@ -101,27 +121,42 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
         "versions": versions(),
         **extra,
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    try:
+        write_json(out / "summary.json", summary)
+    except OutputError as error:
+        raise OutputError(error.path, error.error, note=reason) from None
+    if interrupt is not None:
+        interrupt.note = f"the run stopped at t = {last['t']:.2f} s, every row until then in {out}"
+        raise interrupt
     if plots and writer.rows > 1:
-        from .plots import filmstrip, signal_plot  # matplotlib: a third of a second, only when drawing
+        try:
+            from .plots import filmstrip, signal_plot  # matplotlib: a third of a second, only when drawing
 
-        traj = read_trajectory(out / "trajectory.csv")
-        title = f"{scn.name}: {summary['outcome']} ({coupling}, friction {scn.friction})"
-        filmstrip(out / "filmstrip.png", traj, scn.profile, scn.params["vehicle"], title=title)
-        signal_plot(out / "signals.png", traj, title=title)
-    summary["out_dir"] = str(out)
+            traj = read_trajectory(out / "trajectory.csv")
+            title = f"{scn.name}: {summary['outcome']} ({coupling}, friction {scn.friction})"
+            filmstrip(out / "filmstrip.png", traj, scn.profile, scn.params["vehicle"], title=title)
+            signal_plot(out / "signals.png", traj, title=title)
+        except Interrupted as error:  # the run is whole, its pictures are not
+            summary.update(outcome="interrupted", reason=f"{error} while drawing the plots")
+            write_json(out / "summary.json", summary)
+            raise
     return summary
 
 
-def scenario_text(scenario: str | Path | Mapping[str, Any]) -> tuple[str, str]:
-    """The scenario as TOML text (what the FMUs are given) and the name of its source."""
+def scenario_text(scenario: str | Path | Mapping[str, Any]) -> tuple[str, str, str]:
+    """The scenario as TOML text (what the FMUs are given), the name of its source and the
+    SHA-256 of the file (of the text for a dict): a reference made from it holds the same."""
     if isinstance(scenario, Mapping):
-        return tomli_w.dumps(dict(scenario)), "<scenario>"
+        text = tomli_w.dumps(dict(scenario))
+        return text, "<scenario>", hashlib.sha256(text.encode()).hexdigest()
     path = Path(scenario)
     try:
-        return path.read_text(encoding="utf-8"), str(path)
+        data = path.read_bytes()
+    except IsADirectoryError:
+        raise ConfigError(path, None, "is a folder, expected a scenario file") from None
     except OSError as error:
         raise ConfigError(path, None, f"cannot be read: {error.strerror}") from None
+    return decode_text(data, path), str(path), hashlib.sha256(data).hexdigest()
 
 
 def vehicle_mass(vehicle: Mapping[str, Any]) -> float:

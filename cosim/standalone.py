@@ -15,6 +15,8 @@ from collections.abc import Callable, Mapping
 from interface.scenario import Scenario
 from interface.signals import COMMAND_NAMES, SENSOR_NAMES
 
+from .interrupts import deferred
+
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
 
@@ -47,7 +49,8 @@ def simulate_standalone(scenario: Scenario, controller, step_size: float,
             current = {name: commands[name] for name in COMMAND_NAMES}
             plant.set_inputs(applied if delayed else current)
             applied = current
-            plant.advance(step_size)
+            with deferred:  # an interrupt ends the run between steps, never inside Exudyn's
+                plant.advance(step_size)
             t = plant.time
     finally:
         plant.close()

@@ -2,44 +2,80 @@
 from __future__ import annotations
 
 import csv
+import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+
+from .interrupts import deferred
+from .outdir import OutputError
 
 # Rows are flushed to disk this often; a killed process loses at most these.
 FLUSH_EVERY = 10
 
 
 class TrajectoryWriter:
-    """CSV with a `time` column, then `columns`; use as a context manager."""
+    """CSV with a `time` column, then `columns`; use as a context manager. The file only ever
+    grows by whole rows: when a write fails (a full disk) the file is cut back to the last
+    whole row and OutputError is raised."""
 
     def __init__(self, path: str | Path, columns: Sequence[str]):
         self.path = Path(path)
         self.columns = list(columns)
-        self._file = self.path.open("w", newline="")
-        self._csv = csv.writer(self._file)
+        try:
+            self._fd: int | None = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        except OSError as error:
+            raise OutputError(self.path, error) from None
+        self._lines: list[str] = []
+        self._csv = csv.writer(_Lines(self._lines))
+        self._size = 0  # bytes of whole rows on disk
         self._csv.writerow(["time", *self.columns])
-        self._pending = 0
+        self.flush()
         self.rows = 0
 
     def write(self, time: float, values: Mapping[str, float]) -> None:
         self._csv.writerow([_fmt(time), *(_fmt(values[c]) for c in self.columns)])
         self.rows += 1
-        self._pending += 1
-        if self._pending >= FLUSH_EVERY:
-            self._file.flush()
-            self._pending = 0
+        if len(self._lines) >= FLUSH_EVERY:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self._lines or self._fd is None:
+            return
+        data = "".join(self._lines).encode()
+        self._lines.clear()
+        with deferred:  # a signal does not leave the size unrecorded between two writes
+            try:
+                written = 0
+                while written < len(data):
+                    written += os.write(self._fd, data[written:])
+            except OSError as error:
+                os.ftruncate(self._fd, self._size)
+                os.lseek(self._fd, self._size, os.SEEK_SET)
+                raise OutputError(self.path, error) from None
+            self._size += len(data)
 
     def close(self) -> None:
-        if not self._file.closed:
-            self._file.close()
+        if self._fd is not None:
+            try:
+                self.flush()
+            finally:
+                os.close(self._fd)
+                self._fd = None
 
     def __enter__(self) -> "TrajectoryWriter":
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class _Lines:
+    """What csv.writer writes to: each row's text, kept for the next flush."""
+
+    def __init__(self, lines: list[str]):
+        self.write = lines.append
 
 
 def _fmt(value: float) -> str:
@@ -57,3 +93,26 @@ def read_trajectory(path: str | Path) -> np.ndarray:
     if data.size == 0 or data.dtype.names is None or "time" not in data.dtype.names:
         raise ValueError(f"{path}: not a trajectory (expected a header starting with 'time' and at least one row)")
     return np.atleast_1d(data)
+
+
+def last_time(path: str | Path) -> float | None:
+    """The time of the last whole row of a trajectory CSV (one a killed run may have left), or
+    None when there is no row."""
+    path = Path(path)
+    try:
+        with path.open("rb") as f:
+            header = f.readline()
+            f.seek(0, os.SEEK_END)
+            f.seek(max(len(header), f.tell() - 64 * 1024))
+            tail = f.read().decode(errors="replace").splitlines()
+    except OSError:
+        return None
+    fields = header.count(b",") + 1
+    for line in reversed(tail):
+        cells = line.split(",")
+        if len(cells) == fields:
+            try:
+                return float(cells[0])
+            except ValueError:
+                return None
+    return None

@@ -22,14 +22,32 @@ class ConfigError(ValueError):
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:
+    return parse_toml(read_text(path), path)
+
+
+def read_text(path: str | Path) -> str:
+    """A parameter file's text: UTF-8 (a byte-order mark is allowed and dropped)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        data = path.read_bytes()
     except FileNotFoundError:
         raise ConfigError(path, None, "file not found") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ConfigError(path, None, f"cannot be read: {e}") from None
-    return parse_toml(text, path)
+    except IsADirectoryError:
+        raise ConfigError(path, None, "is a folder, expected a file") from None
+    except OSError as e:
+        raise ConfigError(path, None, f"cannot be read: {e.strerror}") from None
+    return decode_text(data, path)
+
+
+def decode_text(data: bytes, source: str | Path) -> str:
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise ConfigError(source, None, f"is not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start})") from None
+    # TOML allows no NUL; said here because a NUL would cut the text short where it is passed on as a C string
+    if "\0" in text:
+        raise ConfigError(source, None, f"holds a NUL character (at offset {text.index(chr(0))}); expected TOML text")
+    return text.replace("\r\n", "\n")
 
 
 def parse_toml(text: str, source: str | Path) -> dict[str, Any]:
@@ -89,6 +107,21 @@ def check_range(value: float, low: float | None, high: float | None, source: str
     if (low is not None and value < low) or (high is not None and value > high):
         span = f"[{low if low is not None else '-inf'}, {high if high is not None else 'inf'}]"
         raise ConfigError(source, key, f"{value!r} is out of range {span}")
+
+
+# Names become file and folder names (runs, sweeps, references): kept to what stays inside its folder.
+NAME_MAX = 100
+
+
+def check_name(name: str, source: str | Path, key: str = "name") -> str:
+    """A name that is used as a file or folder name: 1 to NAME_MAX printable characters, no
+    / or \\, not starting with '.' (no '..', no hidden files)."""
+    if not (0 < len(name) <= NAME_MAX) or name.startswith(".") or any(
+            c in "/\\" or not c.isprintable() for c in name):
+        shown = repr(name) if len(name) <= 40 else f"{name[:40]!r}... ({len(name)} characters)"
+        raise ConfigError(source, key, f"expected a name of 1 to {NAME_MAX} printable characters without / or \\, "
+                                       f"not starting with '.' (it names files and folders), got {shown}")
+    return name
 
 
 def require(table: Mapping[str, Any], key: str, source: str | Path, prefix: str = "") -> Any:

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import DEFAULT_VEHICLE, ConfigError, check_range, coerce_like, load_toml, require
+from .config import DEFAULT_VEHICLE, ConfigError, check_name, check_range, coerce_like, load_toml, require
 from .vehicle import SECTIONS as VEHICLE_SECTIONS, load_vehicle
 
 TOP_KEYS = {"name", "end_time", "goal_x", "speed", "terrain", "vehicle", "sensors", "solver", "controller"}
@@ -46,11 +46,13 @@ def scenario_from_dict(data: Mapping[str, Any], source: str | Path = "<scenario>
     for key in data:
         if key not in TOP_KEYS:
             raise ConfigError(source, key, f"unknown key (expected {', '.join(sorted(TOP_KEYS))})")
-    name = coerce_like("", require(data, "name", source), source, "name")
+    name = check_name(coerce_like("", require(data, "name", source), source, "name"), source)
     end_time = coerce_like(0.0, require(data, "end_time", source), source, "end_time")
     check_range(end_time, 0.01, 3600.0, source, "end_time")
     goal_x = coerce_like(0.0, require(data, "goal_x", source), source, "goal_x")
-    check_range(goal_x, 0.0, None, source, "goal_x")
+    if not goal_x > 0.0:
+        raise ConfigError(source, "goal_x", f"the goal must lie ahead of the start (the rear axle starts at x = 0), "
+                                            f"got {goal_x!r}")
     speed = coerce_like(0.0, data.get("speed", DEFAULT_SPEED), source, "speed")
     check_range(speed, 0.0, 2.0, source, "speed")
 

@@ -32,6 +32,17 @@ class PlantError(RuntimeError):
     """The simulation cannot go on (the solver diverged or failed); says at what time."""
 
 
+def _raise_interrupt(error: BaseException) -> None:
+    """A Ctrl-C (or any KeyboardInterrupt) that arrived during a solve: Exudyn hands it back
+    wrapped in a SystemError ("returned a result with an exception set"); it is no failed step."""
+    chain = []
+    while error is not None and error not in chain:
+        if isinstance(error, KeyboardInterrupt):
+            raise error
+        chain.append(error)
+        error = error.__cause__ or error.__context__
+
+
 def pitch_roll(rotation) -> tuple[float, float]:
     """Pitch (nose up > 0) and roll (right side down > 0) of a body frame (rotation matrix,
     rows indexable as rotation[i][j]), as a two-axis inclinometer measures them against gravity."""
@@ -205,7 +216,8 @@ class Plant:
         solver.it.startTime, solver.it.endTime = start_time, end_time
         try:
             success = solver.SolveSteps(self._mbs, settings)
-        except Exception:  # Exudyn raises RuntimeError or SystemError when a step fails
+        except Exception as error:  # Exudyn raises RuntimeError or SystemError when a step fails
+            _raise_interrupt(error)
             return False
         q = self._mbs.systemData.GetODE2Coordinates()
         v = self._mbs.systemData.GetODE2Coordinates_t()
