@@ -14,6 +14,7 @@ sweep into the same folder skips the runs already complete.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import csv
 import ctypes
@@ -23,15 +24,18 @@ import importlib
 import importlib.util
 import itertools
 import json
+import logging
 import math
 import os
 import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 import traceback
-from collections.abc import Callable, Iterable, Mapping, Sequence
+import uuid
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -39,10 +43,13 @@ from typing import Any
 
 import numpy as np
 
-from interface.config import REPO_ROOT, ConfigError, coerce_like, check_range, load_toml, require
+from interface.config import REPO_ROOT, ConfigError, check_name, check_range, coerce_like, load_toml, require
 from interface.scenario import load_scenario, scenario_from_dict
 from interface.vehicle import SECTIONS as VEHICLE_SECTIONS, load_vehicle
 
+from .interrupts import Interrupted, deferred, stopped_by_signals
+from .outdir import OwnedFolder, write_json
+from .trajectory import last_time
 from .course import DEFAULT_SETTINGS as DEFAULT_COURSE_SETTINGS, generate_course, load_course_settings
 
 SWEEP_KEYS = {"name", "base", "coupling", "grid", "random", "wall_limit", "run_plots", "plots"}
@@ -57,6 +64,12 @@ JOB_FILE, RESULT_FILE, RECORD_FILE, STDERR_FILE = "batch_job.json", "batch_resul
 RESULT_COLUMNS = ("outcome", "sim_time", "wall_time", "final_x", "max_abs_pitch",
                   "crossing_time", "obstacle_type", "obstacle_size", "cpu_time", "peak_rss_mb", "error")
 PR_SET_PDEATHSIG = 1  # prctl option (linux/prctl.h)
+# Seconds to wait for a dask scheduler to answer; for a run past its wall limit to end after
+# SIGTERM (it writes its summary) before it is killed.
+SCHEDULER_TIMEOUT = 10
+TERMINATE_GRACE = 3.0
+# How often a run that was waiting on a worker that died is submitted again.
+RESUBMITS = 3
 # Runs whose outcome is this did not produce a result (crashed, hung, bad code): redone on resume.
 FAULT = "fault"
 # The parts whose code decides a run's result; the batch tooling itself does not.
@@ -102,7 +115,7 @@ def load_sweep(path: str | Path) -> Sweep:
     for key in raw:
         if key not in SWEEP_KEYS:
             raise ConfigError(path, key, f"unknown key (expected {', '.join(sorted(SWEEP_KEYS))})")
-    name = coerce_like("", require(raw, "name", path), path, "name")
+    name = check_name(coerce_like("", require(raw, "name", path), path, "name"), path)
     base_path = (path.parent / coerce_like("", require(raw, "base", path), path, "base")).resolve()
     if not base_path.is_file():
         raise ConfigError(path, "base", f"scenario file {base_path} not found")
@@ -129,6 +142,7 @@ def load_sweep(path: str | Path) -> Sweep:
         count = coerce_like(0, require(random, "count", path, "random."), path, "random.count")
         check_range(count, 1, 100000, path, "random.count")
         seed = coerce_like(0, require(random, "seed", path, "random."), path, "random.seed")
+        check_range(seed, 0, None, path, "random.seed")
         for key, span in random.items():
             if key in RANDOM_KEYS:
                 continue
@@ -145,7 +159,8 @@ def load_sweep(path: str | Path) -> Sweep:
             if not isinstance(course, Mapping):
                 raise ConfigError(path, "random.course", "expected a table (settings = FILE, overrides)")
             overrides = {k: v for k, v in course.items() if k != "settings"}
-            settings_path = (path.parent / course["settings"]) if "settings" in course else DEFAULT_COURSE_SETTINGS
+            settings_path = (path.parent / coerce_like("", course["settings"], path, "random.course.settings")
+                             if "settings" in course else DEFAULT_COURSE_SETTINGS)
             course_settings = load_course_settings(settings_path, overrides, overrides_source=f"{path}: random.course")
         if not ranges and course_settings is None:
             raise ConfigError(path, "random", "nothing to draw: give key = {min, max} ranges or [random.course]")
@@ -157,6 +172,8 @@ def load_sweep(path: str | Path) -> Sweep:
     check_range(wall_limit, 1.0, None, path, "wall_limit")
     run_plots = coerce_like(True, raw.get("run_plots", True), path, "run_plots")
     plots = raw.get("plots", {})
+    if not isinstance(plots, Mapping):
+        raise ConfigError(path, "plots", f"expected a table (success_map, size), got {plots!r}")
     for key in plots:
         if key not in PLOT_KEYS:
             raise ConfigError(path, f"plots.{key}", f"unknown key (expected {', '.join(sorted(PLOT_KEYS))})")
@@ -222,7 +239,10 @@ def set_dotted(scenario: dict[str, Any], key: str, value: Any, vehicle_defaults:
     keys are checked by the controller's own settings loader."""
     parts = key.split(".")
     head = parts[0]
-    if head in VEHICLE_SECTIONS and len(parts) == 2:
+    if head in VEHICLE_SECTIONS:
+        if len(parts) != 2:
+            raise ConfigError(source, shown_key, f"expected {head}.KEY: the vehicle file's [{head}] table holds "
+                                                 f"plain values{', not tables' if len(parts) > 2 else ''}")
         if parts[1] not in vehicle_defaults[head]:
             raise ConfigError(source, shown_key, f"no such key in the vehicle file's [{head}] table")
         scenario.setdefault(head, {})[parts[1]] = value
@@ -290,26 +310,39 @@ def code_version() -> str:
 def execute_run(job: Mapping[str, Any]) -> dict[str, Any]:
     """Run one job in a child process with a wall-time limit and return its record.
     `job`: run_id, index, values, scenario, coupling, out_dir, wall_limit, runner, run_plots,
-    obstacles, wheel_radius."""
+    obstacles, wheel_radius, attempt (the batch's mark)."""
     out = Path(job["out_dir"])
-    if out.exists():
-        shutil.rmtree(out)  # what a faulted earlier attempt left
-    out.mkdir(parents=True)
-    (out / JOB_FILE).write_text(json.dumps({**job, "worker_pid": os.getpid()}, indent=2))
     record = {"run_id": job["run_id"], "index": job["index"], "values": job["values"],
               **{k: None for k in RESULT_COLUMNS}}
+    if _started(job):  # dask runs again a task whose worker died: this run killed it, or died with it
+        worker = json.loads((out / JOB_FILE).read_text())["worker_pid"]
+        record.update(outcome=FAULT, sim_time=last_time(out / "trajectory.csv"),
+                      error=f"its worker process (pid {worker}) died while running it; not run again")
+        return record
+    if out.exists():
+        shutil.rmtree(out)  # what a faulted, killed or interrupted earlier attempt left
+    out.mkdir(parents=True)
+    write_json(out / JOB_FILE, {**job, "worker_pid": os.getpid()})
     start = time.perf_counter()
     with (out / STDERR_FILE).open("w") as stderr:
         child = subprocess.Popen([sys.executable, "-m", "cosim.batch", str(out / JOB_FILE)], stdout=subprocess.DEVNULL,
                                  stderr=stderr, cwd=REPO_ROOT, start_new_session=True)
-        status, usage = _wait(child, job["wall_limit"])
+        try:
+            status, usage = _wait(child, job["wall_limit"])
+        except BaseException:  # the batch is interrupted (serial runs wait in its main thread)
+            _stop(child)
+            raise
     record["wall_time"] = time.perf_counter() - start
     record["cpu_time"] = round(usage.ru_utime + usage.ru_stime, 3)
     record["peak_rss_mb"] = round(usage.ru_maxrss / 1024, 1)  # Linux reports kB
     result_path = out / RESULT_FILE
     result = json.loads(result_path.read_text()) if status != "timeout" and result_path.is_file() else {}
-    if status == "timeout":
-        record.update(outcome=FAULT, error=f"hung: killed after the wall limit of {job['wall_limit']} s")
+    if status == "timeout":  # stopped with SIGTERM: its summary (if it got to write one) says how far it came
+        summary_path = out / "summary.json"
+        summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+        record.update(outcome="timeout", error=f"killed after the wall limit of {job['wall_limit']} s",
+                      sim_time=summary.get("sim_time", last_time(out / "trajectory.csv")),
+                      final_x=summary.get("final_x"), max_abs_pitch=summary.get("max_abs_pitch"))
     elif "summary" in result:
         summary = result["summary"]
         record.update({k: summary.get(k) for k in ("outcome", "sim_time", "final_x", "max_abs_pitch")})
@@ -325,7 +358,7 @@ def execute_run(job: Mapping[str, Any]) -> dict[str, Any]:
         record["obstacle_type"] = first["type"]
         record["obstacle_size"] = first[SIZE_OF[first["type"]]]
     if "summary" in result:  # the run gave its result: complete, whatever its outcome
-        (out / RECORD_FILE).write_text(json.dumps(record, indent=2))
+        write_json(out / RECORD_FILE, record)
     return record
 
 
@@ -339,7 +372,7 @@ def _die_with_parent(parent: int) -> None:
 
 
 def _wait(child: subprocess.Popen, wall_limit: float) -> tuple[str, Any]:
-    """Wait for `child` at most `wall_limit` s; kill its process group past that.
+    """Wait for `child` at most `wall_limit` s; stop its process group past that.
     Returns ("exit code N" | "signal NAME" | "timeout", the child's resource usage)."""
     deadline = time.monotonic() + wall_limit
     while True:
@@ -350,11 +383,26 @@ def _wait(child: subprocess.Popen, wall_limit: float) -> tuple[str, Any]:
             text = f"signal {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
             return text, usage
         if time.monotonic() > deadline:
-            os.killpg(child.pid, signal.SIGKILL)  # the run's own session: its process and any it started
-            _, _, usage = os.wait4(child.pid, 0)
-            child.returncode = -signal.SIGKILL
-            return "timeout", usage
+            return "timeout", _stop(child)
         time.sleep(0.05)
+
+
+def _stop(child: subprocess.Popen) -> Any:
+    """SIGTERM to the run's own session (its process and any it started), so that it writes its
+    summary; SIGKILL after TERMINATE_GRACE s. Returns the child's resource usage."""
+    deadline = time.monotonic() + TERMINATE_GRACE
+    with deferred:
+        for signum in (signal.SIGTERM, signal.SIGKILL):
+            try:
+                os.killpg(child.pid, signum)
+            except ProcessLookupError:
+                pass
+            while time.monotonic() < deadline or signum == signal.SIGKILL:
+                pid, status, usage = os.wait4(child.pid, os.WNOHANG)
+                if pid:
+                    child.returncode = os.waitstatus_to_exitcode(status)
+                    return usage
+                time.sleep(0.02)
 
 
 def crossing_time(trajectory: Path, obstacles: Sequence[Mapping[str, Any]], wheel_radius: float) -> float | None:
@@ -382,14 +430,17 @@ def _run_job_file(job_path: str) -> int:
     faulthandler.enable()  # a crash in native code (Exudyn) leaves its Python stack in the stderr file
     result_path = job_path.parent / RESULT_FILE
     try:
-        runner = load_runner(job["runner"])
-        summary = runner(job["scenario"], coupling=job["coupling"], out_dir=job["out_dir"], progress=False,
-                         plots=job["run_plots"])
+        with stopped_by_signals():  # stopped past its wall limit: the run writes its summary first
+            runner = load_runner(job["runner"])
+            summary = runner(job["scenario"], coupling=job["coupling"], out_dir=job["out_dir"], progress=False,
+                             plots=job["run_plots"])
         result = {"summary": json.loads(json.dumps(summary, default=str))}
+    except Interrupted as interrupt:
+        return interrupt.exit_code
     except Exception as error:  # any failure of the run is the run's fault, recorded, not raised
         traceback.print_exc()
         result = {"error": f"{type(error).__name__}: {error}"}
-    result_path.write_text(json.dumps(result, indent=2))
+    write_json(result_path, result)
     return 0
 
 
@@ -448,37 +499,67 @@ def run_batch(sweep: Sweep | str | Path, out_dir: str | Path | None = None, work
     then write summary.csv and the plots. `workers` worker processes on a LocalCluster (default
     one per core), or the cluster at `scheduler`, or one after the other in this process
     (`serial`). Returns the records of all runs, in sweep order."""
+    if workers is not None and workers < 1:
+        raise ConfigError("command line", "--workers", f"expected at least 1 worker process, got {workers}")
     sweep = load_sweep(sweep) if not isinstance(sweep, Sweep) else sweep
     out = Path(out_dir) if out_dir is not None else REPO_ROOT / "results" / "batch" / sweep.name
     runs = expand_runs(sweep, runner)
-    out.mkdir(parents=True, exist_ok=True)
+    with OwnedFolder(out, lock_name="batch.lock"):
+        return _run_all(sweep, runs, out, workers, scheduler, serial, runner, progress_stream)
+
+
+def _run_all(sweep: Sweep, runs: list[Run], out: Path, workers: int | None, scheduler: str | None, serial: bool,
+             runner: str, progress_stream) -> list[dict[str, Any]]:
     records: dict[str, dict[str, Any]] = {}
     jobs = []
+    # Marks the runs this batch starts: a run found marked was started by this batch already, and
+    # its worker died under it (dask reschedules the tasks of a dead worker).
+    attempt = uuid.uuid4().hex
     for run in runs:
-        saved = out / run.run_id / RECORD_FILE
-        if saved.is_file():
-            records[run.run_id] = {**json.loads(saved.read_text()), "index": run.index, "values": run.values}
+        saved = _saved_record(out, run)
+        if saved is not None:
+            records[run.run_id] = saved
         else:
             jobs.append({"run_id": run.run_id, "index": run.index, "values": run.values, "scenario": run.scenario,
                          "coupling": sweep.coupling, "out_dir": str(out / run.run_id), "wall_limit": sweep.wall_limit,
                          "runner": runner, "run_plots": sweep.run_plots, "obstacles": list(run.obstacles),
-                         "wheel_radius": run.wheel_radius})
+                         "wheel_radius": run.wheel_radius, "attempt": attempt})
     if records:
         progress_stream.write(f"{len(records)} of {len(runs)} runs already complete in {out}: skipped\n")
     bar = BatchProgress(len(runs), skipped=len(records), stream=progress_stream)
-    for record in _execute(jobs, workers, scheduler, serial):
-        records[record["run_id"]] = record
-        bar.update(record)
+    swept_keys = list(dict.fromkeys(k for run in runs for k in run.values))
+    try:
+        with contextlib.closing(_execute(jobs, workers, scheduler, serial)) as results:
+            for record in results:
+                records[record["run_id"]] = record
+                bar.update(record)
+    except Interrupted as interrupt:  # the runs are stopped; what finished is kept and listed
+        bar.close()
+        for run in runs:  # with those that finished while the cluster closed
+            if run.run_id not in records and (saved := _saved_record(out, run)) is not None:
+                records[run.run_id] = saved
+        finished = [records[run.run_id] for run in runs if run.run_id in records]
+        write_summary_csv(out / "summary.csv", finished, swept_keys)
+        interrupt.note = (f"{len(finished)} of {len(runs)} runs finished, listed in {out / 'summary.csv'}; "
+                          "the same command runs the rest")
+        raise
     bar.close()
     ordered = [records[run.run_id] for run in runs]
-    swept_keys = list(dict.fromkeys(k for run in runs for k in run.values))
     write_summary_csv(out / "summary.csv", ordered, swept_keys)
     plot_batch(out, ordered, sweep, swept_keys)
     return ordered
 
 
+def _saved_record(out: Path, run: Run) -> dict[str, Any] | None:
+    """The record of a run complete in `out`, or None."""
+    saved = out / run.run_id / RECORD_FILE
+    if not saved.is_file():
+        return None
+    return {**json.loads(saved.read_text()), "index": run.index, "values": run.values}
+
+
 def _execute(jobs: list[dict[str, Any]], workers: int | None, scheduler: str | None,
-             serial: bool) -> Iterable[dict[str, Any]]:
+             serial: bool) -> Iterator[dict[str, Any]]:
     if not jobs:
         return
     if serial:
@@ -488,34 +569,77 @@ def _execute(jobs: list[dict[str, Any]], workers: int | None, scheduler: str | N
     import dask
     from dask.distributed import Client, LocalCluster, as_completed
 
-    # A run that kills its worker is a fault at once, not a retry on the next worker; and each
-    # worker holds only the run it is running, so no other run dies with it. The workers' own
-    # profiler (a sample every 10 ms) and the 20 ms event-loop ticks took CPU from the runs
-    # (benchmarks/bench_batch.py on 2 cores: speed-up 1.57 with them, 1.67 to 1.79 without).
+    # A run that kills its worker is a fault, and only that run: a scheduler that allows no
+    # failed attempts (ours) fails every task the dead worker held, so those that had not started
+    # are submitted again; one that allows some (an external scheduler's default) runs the task
+    # again, and execute_run, finding the run marked as started by this batch, records the
+    # fault instead of running it. The workers' own profiler (a sample every 10 ms) and the 20 ms
+    # event-loop ticks took CPU from the runs (benchmarks/bench_batch.py on 2 cores: speed-up
+    # 1.57 with them, 1.67 to 1.79 without).
     with dask.config.set({"distributed.scheduler.allowed-failures": 0,
                           "distributed.scheduler.worker-saturation": 1.0,
                           "distributed.worker.profile.enabled": False,
                           "distributed.admin.tick.interval": "1s"}):
-        if scheduler:
-            client, cluster = Client(scheduler), None
-        else:
-            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=40)
-            client = Client(cluster)
+        client = cluster = None
         try:
-            futures = {client.submit(execute_run, job, key=f"run-{job['run_id']}", pure=False): job for job in jobs}
-            for future in as_completed(futures):
-                job = futures[future]
+            if scheduler:
+                try:
+                    client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+                except (OSError, TimeoutError) as error:
+                    raise ConfigError("command line", "--scheduler", f"no dask scheduler answers at {scheduler} "
+                                      f"within {SCHEDULER_TIMEOUT} s ({error})") from None
+            else:
+                with _sigint_ignored():  # the workers leave Ctrl-C to the batch, which stops them
+                    cluster = LocalCluster(n_workers=workers if workers is not None else os.cpu_count() or 1,
+                                           threads_per_worker=1, processes=True, dashboard_address=None,
+                                           silence_logs=logging.CRITICAL)
+                client = Client(cluster)
+            submitted = {}
+
+            def submit(job: dict[str, Any], attempt: int) -> Any:
+                future = client.submit(execute_run, job, key=f"run-{job['run_id']}-{attempt}", pure=False)
+                submitted[future] = (job, attempt)
+                return future
+
+            running = as_completed([submit(job, 0) for job in jobs])
+            for future in running:
+                job, attempt = submitted.pop(future)
                 try:
                     yield future.result()
                 except Exception as error:  # the worker died under the run, or dask lost it
+                    if not _started(job) and attempt < RESUBMITS:  # it was waiting on the dead worker
+                        running.add(submit(job, attempt + 1))
+                        continue
                     yield {"run_id": job["run_id"], "index": job["index"], "values": job["values"],
                            **{k: None for k in RESULT_COLUMNS}, "outcome": FAULT,
                            "error": f"{type(error).__name__}: {error}"}
         finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            with deferred:  # a second Ctrl-C waits for the cluster to close
+                if client is not None:
+                    client.close()
+                if cluster is not None:
+                    cluster.close()
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored while processes are started: they inherit it (only the main thread can)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _started(job: Mapping[str, Any]) -> bool:
+    """Whether this batch started the run (its mark is in the run's folder)."""
+    try:
+        return json.loads((Path(job["out_dir"]) / JOB_FILE).read_text()).get("attempt") == job["attempt"]
+    except (OSError, ValueError):
+        return False
 
 
 def write_summary_csv(path: Path, records: Sequence[Mapping[str, Any]], swept_keys: Sequence[str]) -> None:
@@ -632,8 +756,6 @@ def batch_command(args: argparse.Namespace) -> int:
             print(f"{run.index:4d} {run.run_id}  {_describe(run.values)}")
         print(f"{len(runs)} runs, all valid")
         return 0
-    # A batch stopped with SIGTERM (as by a job system) closes its cluster on the way out.
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
     records = run_batch(sweep, out_dir=args.out, workers=args.workers, scheduler=args.scheduler)
     faults = [r for r in records if r["outcome"] == FAULT]
     counts = {o: sum(r["outcome"] == o for r in records) for o in dict.fromkeys(r["outcome"] for r in records)}

@@ -45,6 +45,8 @@ def probe(scenario, coupling, out_dir, progress, plots):
 def misbehave(scenario, coupling, out_dir, progress, plots):
     """One way of failing per friction value; 0.7 runs normally."""
     friction = scenario["terrain"]["friction"]
+    with (Path(out_dir).parent / "starts.log").open("a") as log:
+        log.write(f"{friction}\n")
     if friction == 0.3:
         time.sleep(60)                              # hangs past the wall limit
     elif friction == 0.4:
@@ -167,16 +169,17 @@ def test_faults_are_recorded_and_never_stop_the_other_runs(tmp_path):
                         progress_stream=io.StringIO())
     assert time.perf_counter() - start < 40
     by_friction = {r["values"]["terrain.friction"]: r for r in records}
-    assert "hung: killed after the wall limit of 4.0 s" in by_friction[0.3]["error"]
+    assert by_friction[0.3]["error"] == "killed after the wall limit of 4.0 s"
+    assert by_friction[0.3]["outcome"] == "timeout" and by_friction[0.3]["sim_time"] is None  # it wrote no row
     crash = by_friction[0.4]["error"]
     assert "signal SIGSEGV" in crash and "Segmentation fault" in crash and "in misbehave" in crash
     assert by_friction[0.5]["error"] == "ValueError: bad number"
     assert "KilledWorker" in by_friction[0.6]["error"]
-    assert [by_friction[f]["outcome"] for f in (0.3, 0.4, 0.5, 0.6)] == [FAULT] * 4
+    assert [by_friction[f]["outcome"] for f in (0.4, 0.5, 0.6)] == [FAULT] * 3
     assert by_friction[0.7]["outcome"] == "completed" and by_friction[0.7]["error"] is None
     assert by_friction[0.7]["peak_rss_mb"] > 10
     rows = list(csv.DictReader((tmp_path / "out" / "summary.csv").open()))
-    assert [row["outcome"] for row in rows] == [FAULT] * 4 + ["completed"]
+    assert [row["outcome"] for row in rows] == ["timeout"] + [FAULT] * 3 + ["completed"]
 
 
 def test_resume_skips_complete_runs_and_redoes_the_rest(tmp_path):
@@ -301,3 +304,109 @@ def test_dry_run_lists_the_runs_and_runs_nothing(tmp_path, capsys):
     lines = capsys.readouterr().out.splitlines()
     assert lines[-1] == "3 runs, all valid" and "terrain.friction = 0.7" in lines[2]
     assert not (tmp_path / "out").exists()
+
+
+def starts(out: Path) -> list[float]:
+    return sorted(float(line) for line in (out / "starts.log").read_text().split())
+
+
+def test_only_the_run_that_kills_its_worker_is_a_fault_on_a_local_cluster(tmp_path):
+    """One worker holds both runs (too few for dask to queue them): the one waiting when the
+    other kills the worker is no fault, and runs."""
+    path = write_sweep(tmp_path, '[grid]\n"terrain.friction" = [0.6, 0.7]\n')
+    records = run_batch(path, out_dir=tmp_path / "out", workers=1, runner=f"{HERE}:misbehave",
+                        progress_stream=io.StringIO())
+    assert [r["outcome"] for r in records] == [FAULT, "completed"]
+    assert "KilledWorker" in records[0]["error"]
+    assert starts(tmp_path / "out") == [0.6, 0.7]
+
+
+def test_a_scheduler_that_retries_a_dead_workers_tasks_does_not_run_the_killer_again(tmp_path):
+    """An external scheduler keeps its own allowed-failures (dask's default: 3 attempts); the run
+    that killed its worker is recorded as a fault at its second attempt, without running."""
+    from dask.distributed import LocalCluster
+
+    path = write_sweep(tmp_path, '[grid]\n"terrain.friction" = [0.6, 0.7]\n')
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=50) as cluster:
+        assert cluster.scheduler.allowed_failures == 3
+        records = run_batch(path, out_dir=tmp_path / "out", scheduler=cluster.scheduler_address,
+                            runner=f"{HERE}:misbehave", progress_stream=io.StringIO())
+    assert [r["outcome"] for r in records] == [FAULT, "completed"]
+    assert "died while running it; not run again" in records[0]["error"]
+    assert starts(tmp_path / "out") == [0.6, 0.7]
+
+
+def test_a_run_past_its_wall_limit_is_a_timeout_with_the_time_it_reached(tmp_path):
+    base = tmp_path / "base.toml"
+    base.write_text('name = "slow"\nend_time = 600.0\ngoal_x = 100.0\n[terrain]\nfriction = 0.5\nobstacles = []\n')
+    path = tmp_path / "sweep.toml"
+    path.write_text(f'name = "slow"\nbase = "{base}"\nwall_limit = 6.0\nrun_plots = false\n')
+    [record] = run_batch(path, out_dir=tmp_path / "out", serial=True, progress_stream=io.StringIO())
+    assert record["outcome"] == "timeout" and record["error"] == "killed after the wall limit of 6.0 s"
+    run_dir = tmp_path / "out" / record["run_id"]
+    last_row = (run_dir / "trajectory.csv").read_text().splitlines()[-1]
+    assert record["sim_time"] > 0.5 and record["sim_time"] == float(last_row.split(",")[0])
+    assert json.loads((run_dir / "summary.json").read_text())["outcome"] == "interrupted"   # SIGTERM, then SIGKILL
+    assert 6.0 < record["wall_time"] < 6.0 + 4.0
+
+
+@pytest.mark.parametrize("workers", ["-1", "0"])
+def test_a_worker_count_below_one_is_refused(tmp_path, workers):
+    import subprocess
+    import sys
+
+    path = write_sweep(tmp_path, '[grid]\n"terrain.friction" = [0.3]\n')
+    result = subprocess.run([sys.executable, "-m", "cosim", "batch", str(path), "--workers", workers, "--out",
+                             str(tmp_path / "out")], cwd=REPO_ROOT, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and result.stderr.strip() == (
+        f"error: command line: --workers: expected at least 1 worker process, got {workers}")
+
+
+def test_a_scheduler_address_where_nothing_listens_is_a_one_line_error(tmp_path):
+    import socket
+    import subprocess
+    import sys
+
+    with socket.socket() as probe_socket:
+        probe_socket.bind(("127.0.0.1", 0))
+        port = probe_socket.getsockname()[1]
+    path = write_sweep(tmp_path, '[grid]\n"terrain.friction" = [0.3]\n')
+    result = subprocess.run([sys.executable, "-m", "cosim", "batch", str(path), "--scheduler",
+                             f"tcp://127.0.0.1:{port}", "--out", str(tmp_path / "out")], cwd=REPO_ROOT,
+                            capture_output=True, text=True, timeout=60)
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(lines) == 1, result.stderr
+    assert lines[0].startswith(f"error: command line: --scheduler: no dask scheduler answers at tcp://127.0.0.1:{port}")
+
+
+def test_an_interrupted_batch_stops_its_runs_lists_what_finished_and_resumes(tmp_path):
+    """Ctrl-C as a terminal sends it: SIGINT to the batch and its worker processes."""
+    import subprocess
+    import sys
+
+    base = REPO_ROOT / "sweeps" / "bench_base.toml"
+    path = tmp_path / "sweep.toml"
+    path.write_text(f'name = "stopped"\nbase = "{base}"\nrun_plots = false\n'
+                    '[grid]\n"end_time" = [0.5]\n"terrain.friction" = [0.3, 0.4, 0.5, 0.6]\n')
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "cosim", "batch", str(path), "--workers", "1", "--out", str(out)]
+    batch = subprocess.Popen(command, cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 120
+    while len(list(out.glob("*/batch.json"))) < 1:
+        assert time.monotonic() < deadline and batch.poll() is None, batch.communicate()
+        time.sleep(0.1)
+    sent = time.perf_counter()
+    os.killpg(batch.pid, signal.SIGINT)
+    _, stderr = batch.communicate(timeout=30)
+    took = time.perf_counter() - sent
+    assert batch.returncode == 130, stderr
+    assert "Traceback" not in stderr and "runs finished, listed in" in stderr
+    finished = list(csv.DictReader((out / "summary.csv").open()))
+    assert 1 <= len(finished) < 4 and all(row["outcome"] == "timeout" for row in finished)
+    assert took < 10
+    again = subprocess.run(command, cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert f"{len(finished)} of 4 runs already complete" in again.stderr
+    assert len(list(csv.DictReader((out / "summary.csv").open()))) == 4
