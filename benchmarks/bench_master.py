@@ -32,8 +32,8 @@ from libcosimpy.CosimExecution import CosimExecution  # noqa: E402
 from libcosimpy.CosimLogging import CosimLogLevel, log_output_level  # noqa: E402
 from libcosimpy.CosimObserver import CosimObserver  # noqa: E402
 
-from cosim.master import simulate_ssp  # noqa: E402
-from cosim.ssp import ComponentSpec, write_ssp  # noqa: E402
+from cosim.master import Observer, simulate_ssp  # noqa: E402
+from cosim.master.ssp import ComponentSpec, write_ssp  # noqa: E402
 from fmus.catalog import build_test_fmus  # noqa: E402
 
 STEP = 0.01
@@ -48,9 +48,14 @@ def oscillator_ssp(fmus: dict[str, Path], ssp_dir: Path, n_steps: int) -> Path:
 
 
 def ours(ssp: Path, out_dir: Path, n_steps: int, algorithm: str) -> float:
-    """Seconds per step between the first and the last progress call."""
+    """Seconds per step between the first and the last completed step."""
     stamps = []
-    summary = simulate_ssp(ssp, algorithm=algorithm, out_dir=out_dir, progress=lambda t: stamps.append(time.perf_counter()))
+
+    class Stamps(Observer):
+        def step_complete(self, t, values):
+            stamps.append(time.perf_counter())
+
+    summary = simulate_ssp(ssp, algorithm=algorithm, out_dir=out_dir, observers=(Stamps(),))
     assert summary["outcome"] == "completed" and len(stamps) == n_steps, summary
     return (stamps[-1] - stamps[0]) / (n_steps - 1)
 

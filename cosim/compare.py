@@ -20,7 +20,7 @@ from fmpy.util import validate_signal
 from interface.config import REPO_ROOT, ConfigError, check_range, coerce_like
 from interface.signals import ALL_SIGNALS
 
-from .trajectory import read_trajectory
+from .master.trajectory import read_trajectory
 
 REFERENCE_DIR = REPO_ROOT / "results" / "reference"
 TOLERANCE_KEYS = ("time", "value")

@@ -22,7 +22,7 @@ from interface.signals import ALL_SIGNALS
 
 from .batch import COUPLINGS, code_version
 from .compare import REFERENCE_DIR, check_tolerances, file_sha256
-from .trajectory import read_trajectory
+from .master.trajectory import read_trajectory
 
 CASES_FILE = REFERENCE_DIR / "cases.toml"
 CASE_KEYS = {"scenario", "coupling", "tolerances"}

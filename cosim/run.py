@@ -1,8 +1,10 @@
 """One run of a scenario: the job behind `python -m cosim run`."""
 from __future__ import annotations
 
+import argparse
 import datetime as _dt
 import json
+import sys
 import time
 from collections.abc import Mapping
 from importlib import metadata
@@ -11,26 +13,28 @@ from typing import Any
 
 import tomli_w
 
-from controller import Controller, load_settings
-from controller.baseline import BaselineController
+from controller import load_settings
 from interface.config import REPO_ROOT, ConfigError, parse_toml
 from interface.scenario import scenario_from_dict
 from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, GROUND_TRUTH_NAMES, SENSOR_NAMES, mode_name
+from interface.variants import CONTROLLERS, DEFAULT_CONTROLLER, DEFAULT_PLANT, PLANTS, variant
 
 from .outcome import OutcomeMonitor
-from .progress import ProgressLine
+from .master.cli import EXIT_FAULT, EXIT_OK, parse_fmu_overrides
+from .master.progress import ProgressLine
 from .standalone import ALGORITHMS
-from .trajectory import TrajectoryWriter, read_trajectory
+from .master.trajectory import TrajectoryWriter, read_trajectory
 
 COLUMNS = (*SENSOR_NAMES, *COMMAND_NAMES, *GROUND_TRUTH_NAMES, *DIAGNOSTIC_NAMES)
 COUPLINGS = ("cosim", "standalone")
-CONTROLLER_CLASSES = {"situational": Controller, "baseline": BaselineController}
-CONTROLLERS = tuple(CONTROLLER_CLASSES)
+# Exit codes of a run beside the master's EXIT_OK and EXIT_FAULT (a fault or bad input): it did
+# not reach its expected end (timeout, tipped over).
+EXIT_NOT_REACHED = 1
 SUCCESS = ("completed", "emergency_stop")
 
 
 def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosim", out_dir: str | Path | None = None,
-                 controller: str = "situational", progress: bool = False, plots: bool = True,
+                 controller: str = DEFAULT_CONTROLLER, plant: str = DEFAULT_PLANT, progress: bool = False, plots: bool = True,
                  fmu_overrides: Mapping[str, str | Path] | None = None,
                  algorithm: str = "gauss-seidel") -> dict[str, Any]:
     """Run one scenario (a file, or a dict as a scenario file holds it) and write trajectory.csv,
@@ -42,8 +46,9 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
     then kept."""
     if coupling not in COUPLINGS:
         raise ConfigError("run", "coupling", f"expected one of {', '.join(COUPLINGS)}, got {coupling!r}")
-    if controller not in CONTROLLERS:
-        raise ConfigError("run", "controller", f"expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    controller_variant, plant_variant = variant("controller", controller), variant("plant", plant)
+    if coupling == "standalone" and plant_variant.implementation is None:
+        raise ConfigError("run", "plant", f"the plant {plant!r} exists only as an FMU (use the cosim coupling)")
     if algorithm not in ALGORITHMS:
         raise ConfigError("run", "algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
     text, source = scenario_text(scenario)
@@ -59,22 +64,24 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
     last = {"t": 0.0, "x_rear": float("nan")}
     wall_start = time.perf_counter()
     with TrajectoryWriter(out / "trajectory.csv", COLUMNS) as writer:
-        def on_row(t: float, row: Mapping[str, float]) -> bool:
+        def on_row(t: float, row: Mapping[str, float]) -> None:
             writer.write(t, row)
             last["t"], last["x_rear"] = t, row["x_rear"]
-            outcome = monitor.update(t, row)
+            monitor.update(t, row)
             bar.update(t, lambda: f"x_rear = {row['x_rear']:6.2f} m  {mode_name(row['mode'])}")
-            return outcome is not None
+
+        def should_stop() -> bool:
+            return monitor.outcome is not None
 
         try:
             if coupling == "standalone":
                 from .standalone import simulate_standalone
-                simulate_standalone(scn, CONTROLLER_CLASSES[controller](settings), settings.period, on_row,
-                                    algorithm=algorithm)
+                simulate_standalone(scn, controller_variant.load()(settings), settings.period, on_row,
+                                    should_stop, algorithm=algorithm)
             else:
                 from .cosim_run import simulate_cosim
-                master = simulate_cosim(text, scn.end_time, settings.period, controller, out, on_row, fmu_overrides,
-                                        algorithm=algorithm)
+                master = simulate_cosim(text, scn.end_time, settings.period, plant, controller, out, on_row, should_stop,
+                                        fmu_overrides, algorithm=algorithm)
                 extra = {"ssp": master["ssp"], "fmus": master["components"]}
         except (ArithmeticError, RuntimeError, ValueError, OSError) as error:  # a fault mid-run: keep what we have
             reason = f"{type(error).__name__}: {error}"
@@ -88,6 +95,7 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
         "coupling": coupling,
         "algorithm": algorithm,
         "controller": controller,
+        "plant": plant,
         "outcome": "fault" if reason else (monitor.outcome or "timeout"),
         "reason": reason,
         "sim_time": last["t"],
@@ -141,3 +149,38 @@ def versions() -> dict[str, str]:
 def default_out_dir(name: str) -> Path:
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     return REPO_ROOT / "results" / "runs" / f"{name}-{stamp}"
+
+
+def add_run_command(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    run = subparsers.add_parser("run", help="run one scenario file", description=run_scenario.__doc__)
+    run.add_argument("scenario", help="scenario TOML file")
+    run.add_argument("--standalone", action="store_true", help="plant and controller in one process, no FMUs")
+    run.add_argument("--out", help="output folder (default results/runs/<name>-<timestamp>/)")
+    run.add_argument("--controller", choices=CONTROLLERS, default=DEFAULT_CONTROLLER,
+                     help="; ".join(f"{v.name}: {v.description}" for v in CONTROLLERS.values()))
+    run.add_argument("--plant", choices=PLANTS, default=DEFAULT_PLANT,
+                     help="; ".join(f"{v.name}: {v.description}" for v in PLANTS.values()))
+    run.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel",
+                     help="exchange order: gauss-seidel (the controller acts on the sensors of the same step) "
+                          "or jacobi (one step of latency, as libcosim)")
+    run.add_argument("--no-plots", action="store_true", help="skip the filmstrip and the signal plot")
+    run.add_argument("--fmu", action="append", default=[], metavar="NAME=PATH",
+                     help="cosim: put another FMU in place of component NAME (plant or controller); repeatable")
+    run.set_defaults(handler=main_run)
+    return run
+
+
+def main_run(args: argparse.Namespace) -> int:
+    if args.standalone and args.fmu:
+        raise ConfigError("command line", "--fmu", "swapping FMUs needs the cosim coupling (drop --standalone)")
+    summary = run_scenario(args.scenario, coupling="standalone" if args.standalone else "cosim", out_dir=args.out,
+                           controller=args.controller, plant=args.plant, progress=sys.stderr.isatty(), plots=not args.no_plots,
+                           fmu_overrides=parse_fmu_overrides(args.fmu), algorithm=args.algorithm)
+    shown = {k: summary[k] for k in ("scenario", "coupling", "algorithm", "outcome", "sim_time", "real_time_factor",
+                                     "final_x", "modes_visited", "out_dir")}
+    print(json.dumps(shown, indent=2))
+    if summary["reason"]:
+        print(f"fault: {summary['reason']}", file=sys.stderr)
+    if summary["outcome"] in SUCCESS:
+        return EXIT_OK
+    return EXIT_FAULT if summary["outcome"] == "fault" else EXIT_NOT_REACHED

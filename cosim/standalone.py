@@ -15,6 +15,8 @@ from collections.abc import Callable, Mapping
 from interface.scenario import Scenario
 from interface.signals import COMMAND_NAMES, SENSOR_NAMES
 
+from .master import time_grid
+
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
 
@@ -23,11 +25,12 @@ class SignalFault(RuntimeError):
 
 
 def simulate_standalone(scenario: Scenario, controller, step_size: float,
-                        on_row: Callable[[float, Mapping[str, float]], bool],
-                        algorithm: str = "gauss-seidel") -> float:
-    """Step plant and controller at `step_size` in `algorithm`'s order until `on_row(t, signals)`
-    says stop (True) or the scenario's end time passes. Each row holds the sensors of t and the
-    commands computed from them. Returns the last simulated time."""
+                        on_row: Callable[[float, Mapping[str, float]], None],
+                        should_stop: Callable[[], bool] = lambda: False, algorithm: str = "gauss-seidel") -> float:
+    """Step plant and controller at `step_size` in `algorithm`'s order, handing every row to
+    `on_row(t, signals)`, until `should_stop()` or the scenario's end time. Each row holds the
+    sensors of t and the commands computed from them; t runs on the master's time grid, so that a
+    row is the cosim row of the same order bit for bit. Returns the last simulated time."""
     if algorithm not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {algorithm!r} (expected {' or '.join(ALGORITHMS)})")
     from plant import Plant  # Exudyn is imported only by the run that needs it
@@ -35,20 +38,21 @@ def simulate_standalone(scenario: Scenario, controller, step_size: float,
     plant = Plant(scenario)
     delayed = algorithm == "jacobi"
     applied = dict.fromkeys(COMMAND_NAMES, 0.0)
+    n_steps = int(round((scenario.end_time - plant.time) / step_size))
+    grid = time_grid(plant.time, n_steps, step_size)
     try:
-        t = plant.time
-        while True:
+        for n, t in enumerate(grid):
             outputs = plant.outputs()
             commands = controller.step(t, {name: outputs[name] for name in SENSOR_NAMES})
             row = {**outputs, **commands}
             _check_finite(t, row)
-            if on_row(t, row) or t >= scenario.end_time - 1e-9:
+            on_row(t, row)
+            if should_stop() or n == n_steps:
                 return t
             current = {name: commands[name] for name in COMMAND_NAMES}
             plant.set_inputs(applied if delayed else current)
             applied = current
             plant.advance(step_size)
-            t = plant.time
     finally:
         plant.close()
 

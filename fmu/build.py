@@ -19,6 +19,7 @@ import pythonfmu
 from pythonfmu import FmuBuilder
 
 from interface.config import REPO_ROOT
+from interface.variants import VARIANTS
 
 FMU_SOURCES = Path(__file__).resolve().parent
 DEFAULT_OUT_DIR = FMU_SOURCES / "build"
@@ -30,13 +31,10 @@ DIGEST_SUFFIX = ".sources"
 # of a package that any of them imported, and interface.config finds the data files (vehicles/,
 # controllers/) beside that copy, whichever FMU it came from.
 PROJECT_FILES = ("fmu/fmu_ports.py", "interface", "plant", "controller", "controllers", "vehicles")
-# name of the FMU -> (wrapper script, other scripts it imports)
-PROJECT_FMUS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "Plant": ("plant_fmu.py", ()),
-    "PlantFine": ("plant_fine_fmu.py", ("fmu/plant_fmu.py",)),
-    "Controller": ("controller_fmu.py", ()),
-    "BaselineController": ("baseline_fmu.py", ("fmu/controller_fmu.py",)),
-}
+# The FMUs, one per variant of interface/variants.py: name -> the slave script it is built from.
+PROJECT_FMUS = {variant.fmu: variant.script for variant in VARIANTS}
+# Slave scripts that build on another one, which must travel with them.
+SCRIPT_IMPORTS = {"plant_fine_fmu.py": ("fmu/plant_fmu.py",), "baseline_fmu.py": ("fmu/controller_fmu.py",)}
 
 
 class FmuBuildError(RuntimeError):
@@ -50,9 +48,9 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT_DIR, names: Iterable[str] | Non
     for name in names or PROJECT_FMUS:
         if name not in PROJECT_FMUS:
             raise FmuBuildError(f"unknown FMU {name!r} (known: {', '.join(PROJECT_FMUS)})")
-        script, scripts = PROJECT_FMUS[name]
+        script = PROJECT_FMUS[name]
         built[name] = build_fmu(FMU_SOURCES / script, out_dir / f"{name}.fmu",
-                                [REPO_ROOT / p for p in PROJECT_FILES + scripts])
+                                [REPO_ROOT / p for p in PROJECT_FILES + SCRIPT_IMPORTS.get(script, ())])
     return built
 
 

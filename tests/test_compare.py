@@ -12,7 +12,7 @@ import tomli_w
 
 from cosim.compare import add_compare_command, check_tolerances, compare_files, compare_run, plot_failures
 from cosim.reference import CASES_FILE, default_tolerances, load_cases, write_reference_csv
-from cosim.trajectory import TrajectoryWriter, read_trajectory
+from cosim.master.trajectory import TrajectoryWriter, read_trajectory
 from interface.config import REPO_ROOT, ConfigError
 from interface.signals import ALL_SIGNALS
 

@@ -29,9 +29,9 @@ def closed_loop(obstacle: dict, friction: float, end_time: float = 60.0) -> dict
     def on_row(t, row):
         nonlocal front_max
         front_max = max(front_max, row["x_front"])
-        return monitor.update(t, row) is not None
+        monitor.update(t, row)
 
-    simulate_standalone(scenario, ctrl, settings.period, on_row)
+    simulate_standalone(scenario, ctrl, settings.period, on_row, should_stop=lambda: monitor.outcome is not None)
     return {"outcome": monitor.outcome, "front_max": front_max, **monitor.summary()}
 
 

@@ -16,7 +16,7 @@ from fmpy.validation import validate_fmu
 from pythonfmu import FmuBuilder
 
 from cosim.master import simulate_ssp
-from cosim.trajectory import read_trajectory
+from cosim.master.trajectory import read_trajectory
 from fmu.build import PROJECT_FMUS, build_fmu, build_fmus
 from fmu.project_ssp import write_project_ssp
 from fmus.catalog import PORTS, SOURCES, build_test_fmus
@@ -112,7 +112,7 @@ def test_controller_fmu_runs_alone_in_fmpy_and_stays_nominal_on_flat_readings(pr
             assert np.all(np.isfinite(result[command.name])), (name, command.name)
 
 
-def plant_controller_ssp(project_fmus, ssp_dir, plant="Plant", controller="Controller"):
+def plant_controller_ssp(project_fmus, ssp_dir, plant="exudyn", controller="situational"):
     return write_project_ssp(ssp_dir, FLAT.read_text(), plant, controller, fmu_dir=project_fmus.out_dir, stop_time=1.0)
 
 
@@ -151,9 +151,8 @@ def test_gauss_seidel_through_the_fmus_equals_the_in_process_loop(project_fmus, 
 
     def keep(t, row):
         direct.append([t, *(row[s.name] for s in PLANT_OUTPUTS)])
-        return t >= 1.0 - 1e-9
 
-    simulate_standalone(scenario, Controller(settings), 0.01, keep)
+    simulate_standalone(scenario, Controller(settings), 0.01, keep, should_stop=lambda: len(direct) > 100)
     ssp = plant_controller_ssp(project_fmus, tmp_path / "ssp")
     assert simulate_ssp(ssp, algorithm="gauss-seidel", out_dir=tmp_path / "run")["outcome"] == "completed"
     rows = read_trajectory(tmp_path / "run" / "trajectory.csv")
@@ -219,7 +218,7 @@ def test_the_project_ssp_runs_from_the_command_line_in_a_fresh_process(project_f
     """There the FMUs import the project packages from their own resources, first come first
     served: each FMU must carry what any of them may look up through the shared `interface`."""
     ssp = plant_controller_ssp(project_fmus, tmp_path / "ssp")
-    code = ("import argparse, sys; from cosim.master import add_simulate_command;"
+    code = ("import argparse, sys; from cosim.master.cli import add_simulate_command;"
             "p = argparse.ArgumentParser(); add_simulate_command(p.add_subparsers());"
             "a = p.parse_args(sys.argv[1:]); raise SystemExit(a.handler(a))")
     result = subprocess.run([sys.executable, "-c", code, "simulate", str(ssp), "--stop-time", "0.2",

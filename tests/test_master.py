@@ -13,10 +13,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from cosim.master import (CosimError, InterfaceMismatchError, SspError, add_simulate_command, read_ssp,
-                          simulate_ssp)
-from cosim.ssp import ComponentSpec, write_ssp
-from cosim.trajectory import read_trajectory
+from cosim.master import (CosimError, CsvRecorder, Execution, InterfaceMismatchError, LastValues, Observer, SspError,
+                          read_ssp, simulate_ssp)
+from cosim.master.cli import add_simulate_command
+from cosim.master.ssp import ComponentSpec, write_ssp
+from cosim.master.trajectory import read_trajectory
 from fmus.catalog import build_test_fmus
 
 REPO = Path(__file__).resolve().parents[1]
@@ -112,29 +113,33 @@ def test_stop_time_and_step_override_the_default_experiment(oscillator_ssp, tmp_
     assert len(read_trajectory(tmp_path / "trajectory.csv")) == 11
 
 
-def test_on_row_sees_every_row_and_can_end_the_run(oscillator_ssp, tmp_path):
+def test_observers_see_every_row_and_a_stop_condition_ends_the_run(oscillator_ssp, tmp_path):
     seen = []
 
-    def on_row(t, row):
-        seen.append((t, row["b.x"]))
-        return row["b.x"] < -0.5  # stop once b has swung below -0.5
+    class Watch(Observer):
+        def step_complete(self, t, values):
+            seen.append((t, values["b.x"]))
 
-    summary = simulate_ssp(oscillator_ssp, out_dir=tmp_path, on_row=on_row)
+    execution = Execution(oscillator_ssp)
+    execution.add_observer(CsvRecorder(tmp_path / "trajectory.csv"))
+    execution.add_observer(Watch())
+    last = LastValues()
+    execution.add_observer(last)
+    execution.stop_when(lambda t, values: values["b.x"] < -0.5)  # stop once b has swung below -0.5
+    summary = execution.run()
     rows = read_trajectory(tmp_path / "trajectory.csv")
     assert summary["outcome"] == "stopped" and summary["sim_time"] == rows["time"][-1] < STOP
     assert seen == list(zip(rows["time"], rows["b.x"]))
     assert rows["b.x"][-1] < -0.5 <= rows["b.x"][-2]
+    assert last.time == rows["time"][-1] and last.values["b.x"] == rows["b.x"][-1]
 
 
-def test_without_the_record_on_row_still_sees_every_row(oscillator_ssp, tmp_path):
-    recorded = simulate_ssp(oscillator_ssp, out_dir=tmp_path / "recorded")
-    seen = []
-    summary = simulate_ssp(oscillator_ssp, out_dir=tmp_path / "plain", record=False,
-                           on_row=lambda t, row: seen.append((t, row["b.x"])) and False)
-    assert summary["outcome"] == recorded["outcome"] == "completed"
-    assert not (tmp_path / "plain" / "trajectory.csv").exists() and (tmp_path / "plain" / "summary.json").exists()
-    rows = read_trajectory(tmp_path / "recorded" / "trajectory.csv")
-    assert seen == list(zip(rows["time"], rows["b.x"]))
+def test_an_execution_runs_once_and_observing_alone_never_stops_it(oscillator_ssp):
+    execution = Execution(oscillator_ssp)
+    execution.add_observer(LastValues())
+    assert execution.run()["outcome"] == "completed"
+    with pytest.raises(CosimError, match="runs once"):
+        execution.run()
 
 
 def test_inline_parameter_values_are_read_too(oscillator_ssp, tmp_path):
@@ -320,7 +325,7 @@ def test_cli_runs_and_exits_zero(oscillator_ssp, tmp_path, capsys):
 
 def run_cli_process(*argv):
     """The simulate command in a fresh process, as a user runs it."""
-    code = ("import argparse, sys; from cosim.master import add_simulate_command;"
+    code = ("import argparse, sys; from cosim.master.cli import add_simulate_command;"
             "p = argparse.ArgumentParser(); add_simulate_command(p.add_subparsers());"
             "a = p.parse_args(sys.argv[1:]); raise SystemExit(a.handler(a))")
     return subprocess.run([sys.executable, "-c", code, "simulate", *map(str, argv)], capture_output=True, text=True,

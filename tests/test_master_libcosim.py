@@ -11,7 +11,7 @@ from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 from libcosimpy.CosimObserver import CosimObserver
 
 from cosim.master import simulate_ssp
-from cosim.trajectory import read_trajectory
+from cosim.master.trajectory import read_trajectory
 from test_fmu import plant_controller_ssp, project_fmus  # noqa: F401  (project_fmus is a fixture)
 from test_master import STEP, STOP, fmus, oscillator  # noqa: F401  (fmus is a fixture)
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from cosim.outcome import OutcomeMonitor
-from cosim.trajectory import FLUSH_EVERY, TrajectoryWriter, read_trajectory
+from cosim.master.trajectory import FLUSH_EVERY, TrajectoryWriter, read_trajectory
 
 
 def row(x=0.0, x_rear=-1.2, pitch=0.0, roll=0.0, mode=0):

@@ -19,7 +19,7 @@ from controller.settings import DEFAULT_SETTINGS
 from cosim.compare import REFERENCE_DIR, Comparison, compare_run, file_sha256, plot_failures
 from cosim.reference import load_cases, update_references
 from cosim.run import run_scenario
-from cosim.trajectory import read_trajectory
+from cosim.master.trajectory import read_trajectory
 from interface.config import REPO_ROOT, load_toml
 from interface.scenario import Scenario, load_scenario
 from interface.signals import MODES

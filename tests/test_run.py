@@ -13,7 +13,7 @@ from cosim.compare import compare_files
 from cosim.master import CosimError, simulate_ssp
 from cosim.reference import default_tolerances
 from cosim.run import run_scenario
-from cosim.trajectory import read_trajectory
+from cosim.master.trajectory import read_trajectory
 from fmu.build import build_fmus
 from interface.config import REPO_ROOT
 from test_master_libcosim import run_libcosim
@@ -51,6 +51,33 @@ def test_cosim_rows_pair_sensors_with_the_commands_computed_from_them(both_coupl
         # the last row has no later controller step: it holds the commands of the one before
         np.testing.assert_allclose(cosim[name][:-1], standalone[name][:-1], rtol=0, atol=1e-9, err_msg=name)
         assert cosim[name][-1] == cosim[name][-2]
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_the_standalone_coupling_gives_the_cosim_trajectory_of_the_same_order_bit_for_bit(algorithm, tmp_path):
+    climb = {**SHORT_CLIMB, "end_time": 4.0, "terrain": {**SHORT_CLIMB["terrain"],
+                                                          "obstacles": [{"type": "step", "x": 1.6, "height": 0.10}]}}
+    runs = {coupling: run_scenario(climb, coupling=coupling, algorithm=algorithm, out_dir=tmp_path / coupling,
+                                   plots=False) for coupling in ("standalone", "cosim")}
+    assert {run["algorithm"] for run in runs.values()} == {algorithm}
+    standalone, cosim = (read_trajectory(tmp_path / coupling / "trajectory.csv") for coupling in runs)
+    assert standalone.dtype.names == cosim.dtype.names and len(standalone) == len(cosim) == 401
+    assert "step_climb" in runs["cosim"]["modes_visited"]
+    for name in standalone.dtype.names:  # the last cosim row holds the commands of the step before
+        np.testing.assert_array_equal(standalone[name][:-1], cosim[name][:-1], err_msg=name)
+
+
+def test_one_step_of_latency_changes_the_run(tmp_path):
+    """Jacobi order is not Gauss-Seidel relabelled: the plant acts on commands one step older."""
+    runs = {algorithm: read_trajectory(run_scenario(SHORT_CLIMB, coupling="standalone", algorithm=algorithm,
+                                                    out_dir=tmp_path / algorithm, plots=False)["out_dir"]
+                                       + "/trajectory.csv")
+            for algorithm in ("gauss-seidel", "jacobi")}
+    gauss_seidel, jacobi = runs["gauss-seidel"], runs["jacobi"]
+    assert jacobi["x"][0] == gauss_seidel["x"][0]
+    # over the first step the Gauss-Seidel plant already drives, the Jacobi plant has zero commands
+    assert gauss_seidel["x"][1] > jacobi["x"][1] == pytest.approx(jacobi["x"][0], abs=1e-9)
+    assert np.max(np.abs(jacobi["x"] - gauss_seidel["x"])) > 1e-4
 
 
 def test_cosim_summary_names_its_ssp_and_fmus(both_couplings):

@@ -1,21 +1,26 @@
-"""Writing SSP 1.0 directories: SystemStructure.ssd and resources/ (the FMUs, one .ssv parameter file
-per component), readable by cosim.master, fmpy.ssp and libcosim alike.
+"""SSP 1.0 directories: reading one (SystemStructure.ssd with its .ssv parameter files and
+resources/, validated by fmpy.ssp.ssd against the SSP schemas) and writing one that this master,
+fmpy.ssp, libcosim and Ecos all read.
 
-Generic: components, signals and parameters come from the caller (for the project, the lists of
-interface/signals.py).
+Generic: components, signals and parameters come from the caller.
 """
 from __future__ import annotations
 
+import io
 import shutil
+import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+from fmpy.ssp import ssd as fmpy_ssd
 from lxml import etree
 
-from .master import OSP_ANNOTATION, SSD_NAME
+from .errors import SspError
 
+SSD_NAME = "SystemStructure.ssd"
+OSP_ANNOTATION = "com.opensimulationplatform"
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
@@ -27,6 +32,124 @@ FMU_MIME_TYPE = "application/x-fmu-sharedlibrary"
 DEFAULT_STEP_SIZE = 0.01
 SIGNAL_TYPES = ("Real", "Integer", "Boolean")
 
+
+# ---------------------------------------------------------------------------------------------
+# Reading
+
+@dataclass(frozen=True)
+class Connector:
+    name: str
+    kind: str  # input, output, parameter, calculatedParameter, inout
+
+
+@dataclass(frozen=True)
+class Component:
+    name: str
+    source: Path                                       # the FMU file
+    connectors: tuple[Connector, ...] = ()
+    parameters: Mapping[str, tuple[str, str]] = field(default_factory=dict)  # name -> (type, value text)
+
+
+@dataclass(frozen=True)
+class Connection:
+    start_component: str
+    start_connector: str
+    end_component: str
+    end_connector: str
+
+    def __str__(self) -> str:
+        return f"{self.start_component}.{self.start_connector} -> {self.end_component}.{self.end_connector}"
+
+
+@dataclass(frozen=True)
+class SystemStructure:
+    ssd: Path
+    name: str
+    components: tuple[Component, ...]
+    connections: tuple[Connection, ...]
+    start_time: float = 0.0
+    stop_time: float | None = None
+    step_size: float | None = None
+
+
+def read_ssp(ssp_dir: str | Path) -> SystemStructure:
+    """The system structure of an SSP directory (SystemStructure.ssd, its .ssv files, resources/),
+    validated against the SSP 1.0 schemas by fmpy.ssp.ssd."""
+    ssp_dir = Path(ssp_dir)
+    ssd_path = ssp_dir / SSD_NAME
+    if not ssd_path.is_file():
+        raise SspError(f"{ssp_dir}: not an SSP directory (no {SSD_NAME})")
+    # fmpy reads SSPs as zip archives: give it one in memory holding the XML files of the directory.
+    archive = io.BytesIO()
+    with zipfile.ZipFile(archive, "w") as zf:
+        for path in ssp_dir.rglob("*"):
+            if path.is_file() and path.suffix in (".ssd", ".ssv", ".ssm", ".ssb"):
+                zf.write(path, path.relative_to(ssp_dir).as_posix())
+    try:
+        description = fmpy_ssd.read_ssd(archive, validate=True)
+        root = etree.parse(str(ssd_path)).getroot()
+    except etree.XMLSyntaxError as error:
+        raise SspError(f"{ssd_path}: not well-formed XML: {error}") from None
+    except KeyError as error:  # a ParameterBinding source that is not in the directory
+        raise SspError(f"{ssd_path}: a referenced file is missing: {error}") from None
+    except Exception as error:  # fmpy raises a bare Exception when the schema validation fails
+        raise SspError(f"{ssd_path}: {error}") from None
+
+    system = description.system
+    components = []
+    for element in system.elements:
+        if not isinstance(element, fmpy_ssd.Component):
+            raise SspError(f"{ssd_path}: element '{element.name}': only FMU components are supported "
+                           "(no nested systems or signal dictionaries)")
+        if not element.source:
+            raise SspError(f"{ssd_path}: component '{element.name}' has no source")
+        parameters: dict[str, tuple[str, str]] = {}
+        for binding in element.parameterBindings:
+            prefix = binding.prefix or ""
+            for parameter_set in binding.parameterValues:
+                for parameter in parameter_set.parameters:
+                    name = parameter.name[len(prefix):] if parameter.name.startswith(prefix) else parameter.name
+                    parameters[name] = (parameter.type, parameter.value)
+        components.append(Component(
+            name=element.name, source=(ssp_dir / element.source).resolve(),
+            connectors=tuple(Connector(c.name, c.kind) for c in element.connectors), parameters=parameters))
+    connections = []
+    for c in system.connections:
+        if c.startElement is None or c.endElement is None:
+            raise SspError(f"{ssd_path}: connection {c.startConnector} -> {c.endConnector}: connections to "
+                           "the system's own connectors are not supported")
+        if getattr(c, "linearTransformation", None) is not None:
+            raise SspError(f"{ssd_path}: connection {c.startElement}.{c.startConnector} -> "
+                           f"{c.endElement}.{c.endConnector}: transformations are not supported")
+        connections.append(Connection(c.startElement, c.startConnector, c.endElement, c.endConnector))
+    start_time, stop_time, step_size = _default_experiment(root)
+    return SystemStructure(ssd=ssd_path, name=system.name or ssp_dir.name, components=tuple(components),
+                           connections=tuple(connections), start_time=start_time, stop_time=stop_time,
+                           step_size=step_size)
+
+
+def _default_experiment(root: etree._Element) -> tuple[float, float | None, float | None]:
+    """startTime, stopTime and the fixed step: libcosim's OSP annotation
+    (osp:FixedStepAlgorithm baseStepSize), else SSP's SimulationInformation/FixedStepMaster."""
+    ns = fmpy_ssd.ns
+    experiment = root.find("ssd:DefaultExperiment", ns)
+    start, stop, step = 0.0, None, None
+    if experiment is not None:
+        start = float(experiment.get("startTime", 0.0))
+        stop = float(experiment.get("stopTime")) if experiment.get("stopTime") is not None else None
+        for annotation in experiment.findall("ssd:Annotations/ssc:Annotation", ns):
+            if annotation.get("type") == OSP_ANNOTATION:
+                for algorithm in annotation.iter("{*}FixedStepAlgorithm"):
+                    step = float(algorithm.get("baseStepSize"))
+    if step is None:
+        master = root.find("ssd:System/ssd:SimulationInformation/ssd:FixedStepMaster", ns)
+        if master is not None and master.get("stepSize") is not None:
+            step = float(master.get("stepSize"))
+    return start, stop, step
+
+
+# ---------------------------------------------------------------------------------------------
+# Writing
 
 class SignalLike(Protocol):
     name: str
