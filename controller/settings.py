@@ -7,9 +7,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from interface.config import REPO_ROOT, ConfigError, check_range, load_toml, merge_overrides
+from interface.config import ConfigError, check_range, load_toml, merge_overrides
+from interface.resources import data_file
 
-DEFAULT_SETTINGS = REPO_ROOT / "controllers" / "situational.toml"
+DEFAULT_SETTINGS = data_file("controllers", "situational.toml")
 
 
 @dataclass(frozen=True)

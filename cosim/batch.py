@@ -39,16 +39,17 @@ from typing import Any
 
 import numpy as np
 
-from interface.config import REPO_ROOT, ConfigError, coerce_like, check_range, load_toml, require
+from interface.config import ConfigError, coerce_like, check_range, load_toml, require
+from interface.resources import package_dir
 from interface.scenario import load_scenario, scenario_from_dict
 from interface.vehicle import SECTIONS as VEHICLE_SECTIONS, load_vehicle
 
 from .course import DEFAULT_SETTINGS as DEFAULT_COURSE_SETTINGS, generate_course, load_course_settings
+from .run import COUPLINGS
 
 SWEEP_KEYS = {"name", "base", "coupling", "grid", "random", "wall_limit", "run_plots", "plots"}
 RANDOM_KEYS = {"count", "seed", "course"}
 PLOT_KEYS = {"success_map", "size"}
-COUPLINGS = ("standalone", "cosim")
 DEFAULT_RUNNER = "cosim.run:run_scenario"
 DEFAULT_WALL_LIMIT = 900.0
 # What a run writes into its folder besides run_scenario's own files.
@@ -270,11 +271,11 @@ def code_version() -> str:
     """A hash of the code and parameter files that decide a run's result, and the pinned packages."""
     digest = hashlib.sha256()
     for part in CODE_PARTS:
-        root = REPO_ROOT / part
+        root = package_dir(part)
         files = sorted(p for p in root.rglob("*") if p.suffix in (".py", ".toml") and "__pycache__" not in p.parts
-                       and not (part == "cosim" and p.name in TOOLING)) if root.is_dir() else []
+                       and not (part == "cosim" and p.name in TOOLING))
         for file in files:
-            digest.update(str(file.relative_to(REPO_ROOT)).encode())
+            digest.update(f"{part}/{file.relative_to(root)}".encode())
             digest.update(file.read_bytes())
     for package in VERSIONED_PACKAGES:
         try:
@@ -301,7 +302,7 @@ def execute_run(job: Mapping[str, Any]) -> dict[str, Any]:
     start = time.perf_counter()
     with (out / STDERR_FILE).open("w") as stderr:
         child = subprocess.Popen([sys.executable, "-m", "cosim.batch", str(out / JOB_FILE)], stdout=subprocess.DEVNULL,
-                                 stderr=stderr, cwd=REPO_ROOT, start_new_session=True)
+                                 stderr=stderr, start_new_session=True)
         status, usage = _wait(child, job["wall_limit"])
     record["wall_time"] = time.perf_counter() - start
     record["cpu_time"] = round(usage.ru_utime + usage.ru_stime, 3)
@@ -449,7 +450,7 @@ def run_batch(sweep: Sweep | str | Path, out_dir: str | Path | None = None, work
     one per core), or the cluster at `scheduler`, or one after the other in this process
     (`serial`). Returns the records of all runs, in sweep order."""
     sweep = load_sweep(sweep) if not isinstance(sweep, Sweep) else sweep
-    out = Path(out_dir) if out_dir is not None else REPO_ROOT / "results" / "batch" / sweep.name
+    out = Path(out_dir) if out_dir is not None else Path.cwd() / "results" / "batch" / sweep.name
     runs = expand_runs(sweep, runner)
     out.mkdir(parents=True, exist_ok=True)
     records: dict[str, dict[str, Any]] = {}
@@ -553,9 +554,7 @@ def _column(records: Sequence[Mapping[str, Any]], key: str) -> np.ndarray:
 def plot_batch(out: Path, records: Sequence[Mapping[str, Any]], sweep: Sweep, swept_keys: Sequence[str]) -> list[Path]:
     """success_map.png (outcome over two keys) and crossing_time.png (time to cross against
     obstacle size); a plot whose data is missing is left out."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import plt
 
     written = []
     numeric = [k for k in (*swept_keys, "obstacle_size") if np.isfinite(_column(records, k)).any()]

@@ -16,11 +16,12 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from interface.config import REPO_ROOT, ConfigError, check_range, coerce_like, load_toml, merge_overrides
+from interface.config import ConfigError, check_range, coerce_like, load_toml, merge_overrides
+from interface.resources import data_file
 from interface.scenario import START_CLEARANCE, profile_from_obstacles, scenario_from_dict
 from interface.vehicle import load_vehicle
 
-DEFAULT_SETTINGS = REPO_ROOT / "sweeps" / "course_defaults.toml"
+DEFAULT_SETTINGS = data_file("sweeps", "course_defaults.toml")
 # The course's kinds and the scenario obstacle each becomes, with the sizes it draws.
 KINDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "step": ("step", ("height",)),
@@ -177,9 +178,9 @@ def add_course_command(subparsers: argparse._SubParsersAction) -> argparse.Argum
 
 
 def _shown(path: str) -> str:
-    """A path as a command in the repository would give it."""
-    resolved = Path(path).resolve()
-    return str(resolved.relative_to(REPO_ROOT)) if resolved.is_relative_to(REPO_ROOT) else path
+    """A path as a command in the working directory would give it."""
+    resolved, here = Path(path).resolve(), Path.cwd()
+    return str(resolved.relative_to(here)) if resolved.is_relative_to(here) else path
 
 
 def course_command(args: argparse.Namespace) -> int:

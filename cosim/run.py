@@ -14,8 +14,10 @@ from typing import Any
 import tomli_w
 
 from controller import load_settings
-from interface.config import REPO_ROOT, ConfigError, parse_toml
+from interface.config import ConfigError, parse_toml
+from interface.resources import scenario_path
 from interface.scenario import scenario_from_dict
+from interface.vehicle import vehicle_mass
 from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, GROUND_TRUTH_NAMES, SENSOR_NAMES, mode_name
 from interface.variants import CONTROLLERS, DEFAULT_CONTROLLER, DEFAULT_PLANT, PLANTS, variant
 
@@ -125,15 +127,11 @@ def scenario_text(scenario: str | Path | Mapping[str, Any]) -> tuple[str, str]:
     """The scenario as TOML text (what the FMUs are given) and the name of its source."""
     if isinstance(scenario, Mapping):
         return tomli_w.dumps(dict(scenario)), "<scenario>"
-    path = Path(scenario)
+    path = scenario_path(scenario)
     try:
         return path.read_text(encoding="utf-8"), str(path)
     except OSError as error:
         raise ConfigError(path, None, f"cannot be read: {error.strerror}") from None
-
-
-def vehicle_mass(vehicle: Mapping[str, Any]) -> float:
-    return 3 * vehicle["module_mass"] + 6 * vehicle["wheel_mass"]
 
 
 def versions() -> dict[str, str]:
@@ -148,14 +146,14 @@ def versions() -> dict[str, str]:
 
 def default_out_dir(name: str) -> Path:
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    return REPO_ROOT / "results" / "runs" / f"{name}-{stamp}"
+    return Path.cwd() / "results" / "runs" / f"{name}-{stamp}"
 
 
 def add_run_command(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     run = subparsers.add_parser("run", help="run one scenario file", description=run_scenario.__doc__)
-    run.add_argument("scenario", help="scenario TOML file")
+    run.add_argument("scenario", help="scenario TOML file, or the name of a bundled scenario (e.g. standard_course)")
     run.add_argument("--standalone", action="store_true", help="plant and controller in one process, no FMUs")
-    run.add_argument("--out", help="output folder (default results/runs/<name>-<timestamp>/)")
+    run.add_argument("--out", help="output folder (default ./results/runs/<name>-<timestamp>/)")
     run.add_argument("--controller", choices=CONTROLLERS, default=DEFAULT_CONTROLLER,
                      help="; ".join(f"{v.name}: {v.description}" for v in CONTROLLERS.values()))
     run.add_argument("--plant", choices=PLANTS, default=DEFAULT_PLANT,

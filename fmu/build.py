@@ -18,18 +18,29 @@ from xml.etree import ElementTree
 import pythonfmu
 from pythonfmu import FmuBuilder
 
-from interface.config import REPO_ROOT
+from interface.resources import package_dir
 from interface.variants import VARIANTS
 
-FMU_SOURCES = Path(__file__).resolve().parent
-DEFAULT_OUT_DIR = FMU_SOURCES / "build"
+FMU_SOURCES = package_dir("fmu")
+
+
+def _default_out_dir() -> Path:
+    """fmu/build/ in a source checkout; for an installed package, whose folder is no place for
+    build products, the user's cache (XDG_CACHE_HOME, default ~/.cache)."""
+    if (FMU_SOURCES.parent / "pyproject.toml").is_file():
+        return FMU_SOURCES / "build"
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return cache / "sixwheel" / "fmu"
+
+
+DEFAULT_OUT_DIR = _default_out_dir()
 # The digest of the sources an FMU was built from lives beside it, in <name>.fmu.sources.
 DIGEST_SUFFIX = ".sources"
 
 # Project packages and data bundled into the FMU resources, so that an FMU runs anywhere the pinned
 # packages are installed. Every FMU carries all of them: FMUs in one process share the first copy
-# of a package that any of them imported, and interface.config finds the data files (vehicles/,
-# controllers/) beside that copy, whichever FMU it came from.
+# of a package that any of them imported, and interface.resources finds the data packages
+# (vehicles, controllers) on the same path, whichever FMU they came from.
 PROJECT_FILES = ("fmu/fmu_ports.py", "interface", "plant", "controller", "controllers", "vehicles")
 # The FMUs, one per variant of interface/variants.py: name -> the slave script it is built from.
 PROJECT_FMUS = {variant.fmu: variant.script for variant in VARIANTS}
@@ -50,8 +61,14 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT_DIR, names: Iterable[str] | Non
             raise FmuBuildError(f"unknown FMU {name!r} (known: {', '.join(PROJECT_FMUS)})")
         script = PROJECT_FMUS[name]
         built[name] = build_fmu(FMU_SOURCES / script, out_dir / f"{name}.fmu",
-                                [REPO_ROOT / p for p in PROJECT_FILES + SCRIPT_IMPORTS.get(script, ())])
+                                [_project_path(p) for p in PROJECT_FILES + SCRIPT_IMPORTS.get(script, ())])
     return built
+
+
+def _project_path(name: str) -> Path:
+    """A package folder ("plant") or a file in one ("fmu/fmu_ports.py"), wherever it is installed."""
+    package, _, rest = name.partition("/")
+    return package_dir(package) / rest if rest else package_dir(package)
 
 
 def build_fmu(script: str | Path, fmu_path: str | Path, project_files: Iterable[str | Path] = (),

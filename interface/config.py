@@ -8,8 +8,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+# The source checkout. Only the repository's own test bench is found from here (the reference
+# trajectories under results/reference/); data files are package data (interface/resources.py).
 REPO_ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_VEHICLE = REPO_ROOT / "vehicles" / "reference.toml"
 
 
 class ConfigError(ValueError):

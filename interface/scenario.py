@@ -8,7 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from .config import DEFAULT_VEHICLE, ConfigError, check_range, coerce_like, load_toml, require
+from .config import ConfigError, check_range, coerce_like, load_toml, require
+from .resources import DEFAULT_VEHICLE
 from .vehicle import SECTIONS as VEHICLE_SECTIONS, load_vehicle
 
 TOP_KEYS = {"name", "end_time", "goal_x", "speed", "terrain", "vehicle", "sensors", "solver", "controller"}

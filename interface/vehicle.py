@@ -5,7 +5,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .config import DEFAULT_VEHICLE, ConfigError, check_range, load_toml, merge_overrides
+from .config import ConfigError, check_range, load_toml, merge_overrides
+from .resources import DEFAULT_VEHICLE
 
 SECTIONS = ("vehicle", "sensors", "solver")
 INTEGRATORS = ("GeneralizedAlpha", "ExplicitMidpoint", "RK44")
@@ -34,6 +35,11 @@ _RANGES: dict[str, tuple[float | None, float | None]] = {
 }
 _POSITIVE = {"vehicle.wheel_radius", "vehicle.wheel_width", "vehicle.wheel_mass", "vehicle.module_mass",
              "vehicle.module_length", "vehicle.module_height", "vehicle.module_width", "vehicle.extension_max"}
+
+
+def vehicle_mass(vehicle: Mapping[str, Any]) -> float:
+    """The whole vehicle [kg]: three modules and six wheels."""
+    return 3 * vehicle["module_mass"] + 6 * vehicle["wheel_mass"]
 
 
 def load_vehicle(path: str | Path = DEFAULT_VEHICLE, overrides: Mapping[str, Any] | None = None,

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from interface.vehicle import vehicle_mass
+
 from .exudyn_build import eii, exu
 from .terrain import HALF_WIDTH, Profile, contact_mesh
 
@@ -61,8 +63,7 @@ def _wheel_inertia(mass: float, radius: float, width: float) -> np.ndarray:
 def settled_sinkage(vehicle: dict, stiffness: float, gravity: float) -> float:
     """Static wheel sinkage with the weight shared equally by the six wheels (the modules
     and wheels are symmetric about the middle axle at nominal configuration)."""
-    total = 3 * vehicle["module_mass"] + 6 * vehicle["wheel_mass"]
-    return total * gravity / 6.0 / stiffness
+    return vehicle_mass(vehicle) * gravity / 6.0 / stiffness
 
 
 def initial_pose(terrain: Profile, vehicle: dict, sinkage: float) -> tuple[float, float, float]:

@@ -17,38 +17,20 @@ from pythonfmu import FmuBuilder
 
 from cosim.master import simulate_ssp
 from cosim.master.trajectory import read_trajectory
-from fmu.build import PROJECT_FMUS, build_fmu, build_fmus
-from fmu.project_ssp import write_project_ssp
+from fmu.build import PROJECT_FMUS, build_fmu
 from fmus.catalog import PORTS, SOURCES, build_test_fmus
 from interface.config import REPO_ROOT
+from systems import FLAT, plant_controller_ssp
 from interface.signals import (COMMANDS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS,
                                SENSORS)
-from interface.vehicle import load_vehicle
+from interface.vehicle import load_vehicle, vehicle_mass
 
-FLAT = REPO_ROOT / "scenarios" / "flat.toml"
 INTERFACES = {"Plant": (PLANT_INPUTS, PLANT_OUTPUTS), "PlantFine": (PLANT_INPUTS, PLANT_OUTPUTS),
               "Controller": (CONTROLLER_INPUTS, CONTROLLER_OUTPUTS),
               "BaselineController": (CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)}
 PARAMETERS = {"Plant": {"scenario", "vehicle", "integrator", "solver_step_size"},
               "Controller": {"scenario", "vehicle", "settings"}}
 PARAMETERS["PlantFine"], PARAMETERS["BaselineController"] = PARAMETERS["Plant"], PARAMETERS["Controller"]
-
-
-class _BuiltOnDemand(dict):
-    """name -> FMU path, each built (or reused) the first time it is asked for."""
-
-    def __init__(self, out_dir):
-        super().__init__()
-        self.out_dir = out_dir
-
-    def __missing__(self, name):
-        self[name] = build_fmus(self.out_dir, [name])[name]
-        return self[name]
-
-
-@pytest.fixture(scope="session")
-def project_fmus(request):
-    return _BuiltOnDemand(request.config.cache.mkdir("project-fmus"))
 
 
 def test_raw_pythonfmu_output_fails_validation_and_ours_passes(tmp_path):
@@ -90,7 +72,7 @@ def test_plant_fmu_runs_alone_in_fmpy_and_stands_on_its_wheels(project_fmus):
                                start_values={"scenario": FLAT.read_text()},
                                output=["z", "pitch", *[f"fn_{i}" for i in range(1, 7)]])
     vehicle = load_vehicle()["vehicle"]
-    weight = 9.81 * (3 * vehicle["module_mass"] + 6 * vehicle["wheel_mass"])
+    weight = 9.81 * vehicle_mass(vehicle)
     last = result[-1]
     total_normal_force = sum(last[f"fn_{i}"] for i in range(1, 7))
     assert total_normal_force == pytest.approx(weight, rel=0.05)
@@ -110,10 +92,6 @@ def test_controller_fmu_runs_alone_in_fmpy_and_stays_nominal_on_flat_readings(pr
         assert np.all(result["mode"] == 0), name
         for command in COMMANDS:
             assert np.all(np.isfinite(result[command.name])), (name, command.name)
-
-
-def plant_controller_ssp(project_fmus, ssp_dir, plant="exudyn", controller="situational"):
-    return write_project_ssp(ssp_dir, FLAT.read_text(), plant, controller, fmu_dir=project_fmus.out_dir, stop_time=1.0)
 
 
 def test_plant_and_controller_fmus_drive_under_the_master(project_fmus, tmp_path):

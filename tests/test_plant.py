@@ -15,6 +15,7 @@ import pytest
 from interface.config import REPO_ROOT, ConfigError
 from interface.scenario import scenario_from_dict
 from interface.signals import COMMAND_NAMES, PLANT_OUTPUTS
+from interface.vehicle import vehicle_mass
 from plant import Plant
 
 DT = 0.01
@@ -35,10 +36,6 @@ def scenario(friction=0.5, obstacles=(), solver=None, vehicle=None, profile=None
     if profile is not None:  # terrain the scenario files do not allow (no flat start)
         result = dataclasses.replace(result, profile=np.asarray(profile, dtype=float))
     return result
-
-
-def total_mass(vehicle):
-    return 3 * vehicle["module_mass"] + 6 * vehicle["wheel_mass"]
 
 
 def run(plant, seconds, inputs=None):
@@ -74,7 +71,7 @@ def test_outputs_every_signal_and_rejects_unknown_inputs(flat):
 
 def test_rest_on_flat_ground_carries_the_weight_without_sinking_or_drifting(flat):
     params = flat._params
-    weight = total_mass(params["vehicle"]) * params["solver"]["gravity"]
+    weight = vehicle_mass(params["vehicle"]) * params["solver"]["gravity"]
     start = flat.outputs()
     out = run(flat, 5.0)
     assert sum(out[n] for n in NORMAL_FORCES) == pytest.approx(weight, rel=0.01)
@@ -114,7 +111,7 @@ def test_held_wheels_stay_on_10_deg_and_slide_on_20_deg_at_friction_0_3():
     # facing uphill: nose up, as the inclinometers and the ground truth say
     for pitch in (end["pitch"], end["incl_front_pitch"], end["incl_rear_pitch"]):
         assert pitch == pytest.approx(math.radians(10.0), abs=2e-3)
-    weight = total_mass(standing._params["vehicle"]) * g
+    weight = vehicle_mass(standing._params["vehicle"]) * g
     assert sum(end[n] for n in NORMAL_FORCES) == pytest.approx(weight * math.cos(math.radians(10.0)), rel=0.01)
     # (2 %: the held wheels themselves creep through the finite holding damping)
     assert 0.0 <= _downhill(middle, end) < creep_limit * 1.02
@@ -137,7 +134,7 @@ def test_constant_wheel_torque_accelerates_as_newtons_law_predicts(flat):
     v = flat._params["vehicle"]
     torque, r = 3.0, v["wheel_radius"]
     inertia = 0.5 * v["wheel_mass"] * r**2
-    effective_mass = total_mass(v) + 6 * inertia / r**2
+    effective_mass = vehicle_mass(v) + 6 * inertia / r**2
     run(flat, 0.5, dict.fromkeys(WHEEL_TORQUES, torque))
     first_x, first_t = flat.outputs()["x"], flat.time
     speeds_first = np.mean([flat.outputs()[n] for n in WHEEL_SPEEDS])
@@ -322,7 +319,7 @@ def test_explicit_integrators_carry_the_vehicle_at_rest(integrator, step):
     params = plant._params
     out = run(plant, 0.3)
     plant.close()
-    weight = total_mass(params["vehicle"]) * params["solver"]["gravity"]
+    weight = vehicle_mass(params["vehicle"]) * params["solver"]["gravity"]
     assert sum(out[n] for n in NORMAL_FORCES) == pytest.approx(weight, rel=0.01)
     assert abs(out["z"] - (params["vehicle"]["wheel_radius"] - 0.00118)) < 2e-4
 

@@ -1,0 +1,1 @@
+"""Package data: the bundled vehicles files (found with importlib.resources, see interface/resources.py)."""
