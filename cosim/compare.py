@@ -17,12 +17,13 @@ from typing import Any
 import numpy as np
 from fmpy.util import validate_signal
 
-from interface.config import REPO_ROOT, ConfigError, check_range, coerce_like
+from interface.config import REPO_ROOT, ConfigError, check_range, coerce_like, load_toml, require
 from interface.signals import ALL_SIGNALS
 
 from .master.trajectory import read_trajectory
 
 REFERENCE_DIR = REPO_ROOT / "results" / "reference"
+CASES_FILE = REFERENCE_DIR / "cases.toml"
 TOLERANCE_KEYS = ("time", "value")
 
 
@@ -43,6 +44,11 @@ def check_tolerances(tolerances: Any, source: str | Path, prefix: str = "toleran
             check_range(entry[part], 0.0, None, source, f"{key}.{part}")
         checked[name] = entry
     return checked
+
+
+def default_tolerances(cases_file: str | Path = CASES_FILE) -> dict[str, dict[str, float]]:
+    """The tolerances of the reference cases file, for a reference without its own."""
+    return check_tolerances(require(load_toml(cases_file), "tolerances", cases_file), cases_file)
 
 
 @dataclass(frozen=True)
@@ -155,9 +161,7 @@ def _sample(t: np.ndarray) -> float:
 
 def plot_failures(comparison: Comparison, out_dir: str | Path) -> list[Path]:
     """Reference, run and tube, one PNG per signal that left its tube."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import plt
 
     failing = [s for s in comparison.signals if not s.inside]
     if not failing:
@@ -212,7 +216,6 @@ def compare_run(run_dir: str | Path, ref: str | Path) -> Comparison:
             warnings.append(f"{meta['scenario']} changed since the reference was made: regenerate it with "
                             f"`{meta['command']}` if the change is meant")
     else:
-        from .reference import default_tolerances
         tolerances = default_tolerances()
         warnings.append(f"no {reference_csv.with_suffix('.json').name} beside the reference: default tolerances")
     summary_path = run_dir / "summary.json"

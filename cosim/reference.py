@@ -20,18 +20,13 @@ import numpy as np
 from interface.config import REPO_ROOT, ConfigError, coerce_like, load_toml, require
 from interface.signals import ALL_SIGNALS
 
-from .batch import COUPLINGS, code_version
-from .compare import REFERENCE_DIR, check_tolerances, file_sha256
+from .compare import CASES_FILE, REFERENCE_DIR, check_tolerances, file_sha256
 from .master.trajectory import read_trajectory
+from .run import COUPLINGS, run_scenario
 
-CASES_FILE = REFERENCE_DIR / "cases.toml"
 CASE_KEYS = {"scenario", "coupling", "tolerances"}
 # A reference made from a run that faulted would pin the fault: refused.
 REFUSED_OUTCOMES = ("fault",)
-
-
-def default_tolerances(cases_file: str | Path = CASES_FILE) -> dict[str, dict[str, float]]:
-    return check_tolerances(require(load_toml(cases_file), "tolerances", cases_file), cases_file)
 
 
 def load_cases(cases_file: str | Path = CASES_FILE) -> dict[str, dict[str, Any]]:
@@ -65,8 +60,6 @@ def update_references(names: Sequence[str] | None = None, cases_file: str | Path
                       out_dir: str | Path = REFERENCE_DIR) -> tuple[dict[str, dict[str, Any]], dict[str, str]]:
     """Run each case (all when `names` is empty) and write its CSV and JSON. Returns
     (name -> the JSON written, name -> why a case was refused; its old reference is kept)."""
-    from .run import run_scenario
-
     cases = load_cases(cases_file)
     unknown = [n for n in names or () if n not in cases]
     if unknown:
@@ -88,7 +81,7 @@ def update_references(names: Sequence[str] | None = None, cases_file: str | Path
             "coupling": case["coupling"],
             "outcome": summary["outcome"],
             "sim_time": summary["sim_time"],
-            "versions": {**summary.get("versions", {}), "code": code_version()},
+            "versions": summary.get("versions", {}),
             "command": f"python -m cosim reference update {name}",
             "tolerances": case["tolerances"],
         }

@@ -11,7 +11,8 @@ import pytest
 import tomli_w
 
 from cosim.compare import add_compare_command, check_tolerances, compare_files, compare_run, plot_failures
-from cosim.reference import CASES_FILE, default_tolerances, load_cases, write_reference_csv
+from cosim.compare import CASES_FILE, default_tolerances
+from cosim.reference import load_cases, write_reference_csv
 from cosim.master.trajectory import TrajectoryWriter, read_trajectory
 from interface.config import REPO_ROOT, ConfigError
 from interface.signals import ALL_SIGNALS

@@ -24,8 +24,6 @@ from interface.config import REPO_ROOT, load_toml
 from interface.scenario import Scenario, load_scenario
 from interface.signals import MODES
 
-pytest.importorskip("plant.exudyn_build")  # the plant chooses the Exudyn build
-
 CASES = load_cases()
 COMPARED = ("x", "z", "pitch", "bend_angle", "ext_front", "ext_rear", "mode")
 SLOW_END_TIME = 60.0  # [s] a scenario allowed to run longer than this is a slow test
@@ -105,7 +103,9 @@ def test_reference_files_hold_what_made_them_and_nothing_machine_bound(name):
     assert meta["command"] == f"python -m cosim reference update {name}"
     assert meta["tolerances"] == case["tolerances"], f"cases.toml tolerances changed: `{meta['command']}`"
     assert set(COMPARED) <= set(meta["tolerances"])
-    assert {"exudyn", "fmpy", "pythonfmu", "numpy", "code"} <= set(meta["versions"])
+    assert {"exudyn", "fmpy", "pythonfmu", "numpy"} <= set(meta["versions"])
+    # no hash of the code: it was never checked, and it rewrote every reference on a comment edit
+    assert "code" not in meta["versions"]
     assert read_trajectory(REFERENCE_DIR / f"{name}.csv").dtype.names == ("time", *meta["tolerances"])
     for path in (REFERENCE_DIR / f"{name}.csv", REFERENCE_DIR / f"{name}.json"):
         assert_not_machine_bound(path.read_text(), path)
