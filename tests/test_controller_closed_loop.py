@@ -12,8 +12,6 @@ from cosim.outcome import OutcomeMonitor
 from cosim.standalone import simulate_standalone
 from interface.scenario import scenario_from_dict
 
-pytest.importorskip("plant.exudyn_build")  # the plant chooses the Exudyn build
-
 OBSTACLE_X = 2.0
 
 

@@ -8,7 +8,6 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -18,34 +17,9 @@ from cosim.master import (CosimError, CsvRecorder, Execution, InterfaceMismatchE
 from cosim.master.cli import add_simulate_command
 from cosim.master.ssp import ComponentSpec, write_ssp
 from cosim.master.trajectory import read_trajectory
-from fmus.catalog import build_test_fmus
+from systems import STEP, STOP, integer, oscillator, real
 
 REPO = Path(__file__).resolve().parents[1]
-STEP = 0.1
-STOP = 2.0
-
-
-def real(name):
-    return SimpleNamespace(name=name, type="Real")
-
-
-def integer(name):
-    return SimpleNamespace(name=name, type="Integer")
-
-
-@pytest.fixture(scope="session")
-def fmus(request):
-    return build_test_fmus(request.config.cache.mkdir("test-fmus"))
-
-
-def oscillator(fmus, ssp_dir, **ssp_options):
-    """x_a' = x_b, x_b' = -x_a split across two integrator FMUs: a harmonic oscillator."""
-    def integrator(name, gain, x0):
-        return ComponentSpec(name, fmus["integrator"], [real("u")], [real("x"), integer("steps")],
-                             {"gain": gain, "x0": x0})
-    return write_ssp(ssp_dir, [integrator("a", 1.0, 1.0), integrator("b", -1.0, 0.0)],
-                     connections=[("a", "x", "b", "u"), ("b", "x", "a", "u")],
-                     step_size=STEP, stop_time=STOP, **ssp_options)
 
 
 def follower(fmus, ssp_dir, failure, fail_at=0.5):

@@ -11,12 +11,12 @@ import pytest
 
 from cosim.compare import compare_files
 from cosim.master import CosimError, simulate_ssp
-from cosim.reference import default_tolerances
+from cosim.compare import default_tolerances
 from cosim.run import run_scenario
 from cosim.master.trajectory import read_trajectory
 from fmu.build import build_fmus
 from interface.config import REPO_ROOT
-from test_master_libcosim import run_libcosim
+from systems import run_libcosim
 
 # A short climb: the front reaches the 0.10 m step after about 1.5 s; 8 s covers the lift.
 SHORT_CLIMB = {"name": "short_climb", "end_time": 8.0, "goal_x": 4.0,
