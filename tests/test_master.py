@@ -320,3 +320,21 @@ def test_cli_user_mistake_prints_one_line_without_traceback(oscillator_ssp, fmus
     assert result.returncode == 2
     assert result.stderr.startswith("error: 5 interface mismatch(es)")
     assert "Traceback" not in result.stderr
+
+
+VEHICLE_PACKAGES = ("plant", "controller", "fmu", "controllers", "vehicles", "scenarios", "sweeps")
+ORCHESTRATION = ("cosim.run", "cosim.cosim_run", "cosim.standalone", "cosim.outcome", "cosim.batch", "cosim.course",
+                 "cosim.compare", "cosim.reference", "cosim.plots")
+
+
+def test_python_m_cosim_simulate_imports_nothing_of_the_vehicle(oscillator_ssp, tmp_path):
+    """The generic master runs any SSP without loading the plant, the controller, the FMU layer or
+    the vehicle's orchestration: `python -X importtime` lists every module the process imported."""
+    result = subprocess.run([sys.executable, "-X", "importtime", "-m", "cosim", "simulate", str(oscillator_ssp),
+                             "--out", str(tmp_path)], capture_output=True, text=True, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    imported = {line.rsplit("|", 1)[-1].strip() for line in result.stderr.splitlines()
+                if line.startswith("import time:")}
+    assert "cosim.master.execution" in imported  # the listing is read right
+    vehicle = sorted(m for m in imported if m.split(".")[0] in VEHICLE_PACKAGES or m in ORCHESTRATION)
+    assert vehicle == []
