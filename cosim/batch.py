@@ -43,19 +43,20 @@ from typing import Any
 
 import numpy as np
 
-from interface.config import REPO_ROOT, ConfigError, check_name, check_range, coerce_like, load_toml, require
+from interface.config import ConfigError, check_name, check_range, coerce_like, load_toml, require
+from interface.resources import package_dir
 from interface.scenario import load_scenario, scenario_from_dict
 from interface.vehicle import SECTIONS as VEHICLE_SECTIONS, load_vehicle
 
-from .interrupts import Interrupted, deferred, stopped_by_signals
-from .outdir import OwnedFolder, write_json
-from .trajectory import last_time
+from .master.interrupts import Interrupted, deferred, stopped_by_signals
+from .master.outdir import OwnedFolder, write_json
+from .master.trajectory import last_time
 from .course import DEFAULT_SETTINGS as DEFAULT_COURSE_SETTINGS, generate_course, load_course_settings
+from .run import COUPLINGS
 
 SWEEP_KEYS = {"name", "base", "coupling", "grid", "random", "wall_limit", "run_plots", "plots"}
 RANDOM_KEYS = {"count", "seed", "course"}
 PLOT_KEYS = {"success_map", "size"}
-COUPLINGS = ("standalone", "cosim")
 DEFAULT_RUNNER = "cosim.run:run_scenario"
 DEFAULT_WALL_LIMIT = 900.0
 # What a run writes into its folder besides run_scenario's own files.
@@ -290,11 +291,11 @@ def code_version() -> str:
     """A hash of the code and parameter files that decide a run's result, and the pinned packages."""
     digest = hashlib.sha256()
     for part in CODE_PARTS:
-        root = REPO_ROOT / part
+        root = package_dir(part)
         files = sorted(p for p in root.rglob("*") if p.suffix in (".py", ".toml") and "__pycache__" not in p.parts
-                       and not (part == "cosim" and p.name in TOOLING)) if root.is_dir() else []
+                       and not (part == "cosim" and p.name in TOOLING))
         for file in files:
-            digest.update(str(file.relative_to(REPO_ROOT)).encode())
+            digest.update(f"{part}/{file.relative_to(root)}".encode())
             digest.update(file.read_bytes())
     for package in VERSIONED_PACKAGES:
         try:
@@ -326,7 +327,7 @@ def execute_run(job: Mapping[str, Any]) -> dict[str, Any]:
     start = time.perf_counter()
     with (out / STDERR_FILE).open("w") as stderr:
         child = subprocess.Popen([sys.executable, "-m", "cosim.batch", str(out / JOB_FILE)], stdout=subprocess.DEVNULL,
-                                 stderr=stderr, cwd=REPO_ROOT, start_new_session=True)
+                                 stderr=stderr, start_new_session=True)
         try:
             status, usage = _wait(child, job["wall_limit"])
         except BaseException:  # the batch is interrupted (serial runs wait in its main thread)
@@ -351,7 +352,9 @@ def execute_run(job: Mapping[str, Any]) -> dict[str, Any]:
     elif "error" in result:
         record.update(outcome=FAULT, error=result["error"])
     else:
-        tail = (out / STDERR_FILE).read_text()[-600:].strip()
+        text = (out / STDERR_FILE).read_text()
+        fatal = text.rfind("Fatal Python error")  # faulthandler's report of a crash, with its Python stack
+        tail = (text[fatal:fatal + 1500] if fatal >= 0 else text[-600:]).strip()
         record.update(outcome=FAULT, error=f"the run's process ended with {status} and no result: {tail}")
     if job["obstacles"]:
         first = job["obstacles"][0]
@@ -502,7 +505,7 @@ def run_batch(sweep: Sweep | str | Path, out_dir: str | Path | None = None, work
     if workers is not None and workers < 1:
         raise ConfigError("command line", "--workers", f"expected at least 1 worker process, got {workers}")
     sweep = load_sweep(sweep) if not isinstance(sweep, Sweep) else sweep
-    out = Path(out_dir) if out_dir is not None else REPO_ROOT / "results" / "batch" / sweep.name
+    out = Path(out_dir) if out_dir is not None else Path.cwd() / "results" / "batch" / sweep.name
     runs = expand_runs(sweep, runner)
     with OwnedFolder(out, lock_name="batch.lock"):
         return _run_all(sweep, runs, out, workers, scheduler, serial, runner, progress_stream)
@@ -677,9 +680,7 @@ def _column(records: Sequence[Mapping[str, Any]], key: str) -> np.ndarray:
 def plot_batch(out: Path, records: Sequence[Mapping[str, Any]], sweep: Sweep, swept_keys: Sequence[str]) -> list[Path]:
     """success_map.png (outcome over two keys) and crossing_time.png (time to cross against
     obstacle size); a plot whose data is missing is left out."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import plt
 
     written = []
     numeric = [k for k in (*swept_keys, "obstacle_size") if np.isfinite(_column(records, k)).any()]

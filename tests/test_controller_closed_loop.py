@@ -12,8 +12,6 @@ from cosim.outcome import OutcomeMonitor
 from cosim.standalone import simulate_standalone
 from interface.scenario import scenario_from_dict
 
-pytest.importorskip("plant.exudyn_build")  # the plant chooses the Exudyn build
-
 OBSTACLE_X = 2.0
 
 
@@ -29,9 +27,9 @@ def closed_loop(obstacle: dict, friction: float, end_time: float = 60.0) -> dict
     def on_row(t, row):
         nonlocal front_max
         front_max = max(front_max, row["x_front"])
-        return monitor.update(t, row) is not None
+        monitor.update(t, row)
 
-    simulate_standalone(scenario, ctrl, settings.period, on_row)
+    simulate_standalone(scenario, ctrl, settings.period, on_row, should_stop=lambda: monitor.outcome is not None)
     return {"outcome": monitor.outcome, "front_max": front_max, **monitor.summary()}
 
 

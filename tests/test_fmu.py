@@ -16,39 +16,21 @@ from fmpy.validation import validate_fmu
 from pythonfmu import FmuBuilder
 
 from cosim.master import simulate_ssp
-from cosim.trajectory import read_trajectory
-from fmu.build import PROJECT_FMUS, build_fmu, build_fmus
-from fmu.project_ssp import write_project_ssp
+from cosim.master.trajectory import read_trajectory
+from fmu.build import PROJECT_FMUS, build_fmu
 from fmus.catalog import PORTS, SOURCES, build_test_fmus
 from interface.config import REPO_ROOT
+from systems import FLAT, plant_controller_ssp
 from interface.signals import (COMMANDS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS,
                                SENSORS)
-from interface.vehicle import load_vehicle
+from interface.vehicle import load_vehicle, vehicle_mass
 
-FLAT = REPO_ROOT / "scenarios" / "flat.toml"
 INTERFACES = {"Plant": (PLANT_INPUTS, PLANT_OUTPUTS), "PlantFine": (PLANT_INPUTS, PLANT_OUTPUTS),
               "Controller": (CONTROLLER_INPUTS, CONTROLLER_OUTPUTS),
               "BaselineController": (CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)}
 PARAMETERS = {"Plant": {"scenario", "vehicle", "integrator", "solver_step_size"},
               "Controller": {"scenario", "vehicle", "settings"}}
 PARAMETERS["PlantFine"], PARAMETERS["BaselineController"] = PARAMETERS["Plant"], PARAMETERS["Controller"]
-
-
-class _BuiltOnDemand(dict):
-    """name -> FMU path, each built (or reused) the first time it is asked for."""
-
-    def __init__(self, out_dir):
-        super().__init__()
-        self.out_dir = out_dir
-
-    def __missing__(self, name):
-        self[name] = build_fmus(self.out_dir, [name])[name]
-        return self[name]
-
-
-@pytest.fixture(scope="session")
-def project_fmus(request):
-    return _BuiltOnDemand(request.config.cache.mkdir("project-fmus"))
 
 
 def test_raw_pythonfmu_output_fails_validation_and_ours_passes(tmp_path):
@@ -90,7 +72,7 @@ def test_plant_fmu_runs_alone_in_fmpy_and_stands_on_its_wheels(project_fmus):
                                start_values={"scenario": FLAT.read_text()},
                                output=["z", "pitch", *[f"fn_{i}" for i in range(1, 7)]])
     vehicle = load_vehicle()["vehicle"]
-    weight = 9.81 * (3 * vehicle["module_mass"] + 6 * vehicle["wheel_mass"])
+    weight = 9.81 * vehicle_mass(vehicle)
     last = result[-1]
     total_normal_force = sum(last[f"fn_{i}"] for i in range(1, 7))
     assert total_normal_force == pytest.approx(weight, rel=0.05)
@@ -110,10 +92,6 @@ def test_controller_fmu_runs_alone_in_fmpy_and_stays_nominal_on_flat_readings(pr
         assert np.all(result["mode"] == 0), name
         for command in COMMANDS:
             assert np.all(np.isfinite(result[command.name])), (name, command.name)
-
-
-def plant_controller_ssp(project_fmus, ssp_dir, plant="Plant", controller="Controller"):
-    return write_project_ssp(ssp_dir, FLAT.read_text(), plant, controller, fmu_dir=project_fmus.out_dir, stop_time=1.0)
 
 
 def test_plant_and_controller_fmus_drive_under_the_master(project_fmus, tmp_path):
@@ -151,9 +129,8 @@ def test_gauss_seidel_through_the_fmus_equals_the_in_process_loop(project_fmus, 
 
     def keep(t, row):
         direct.append([t, *(row[s.name] for s in PLANT_OUTPUTS)])
-        return t >= 1.0 - 1e-9
 
-    simulate_standalone(scenario, Controller(settings), 0.01, keep)
+    simulate_standalone(scenario, Controller(settings), 0.01, keep, should_stop=lambda: len(direct) > 100)
     ssp = plant_controller_ssp(project_fmus, tmp_path / "ssp")
     assert simulate_ssp(ssp, algorithm="gauss-seidel", out_dir=tmp_path / "run")["outcome"] == "completed"
     rows = read_trajectory(tmp_path / "run" / "trajectory.csv")
@@ -219,7 +196,7 @@ def test_the_project_ssp_runs_from_the_command_line_in_a_fresh_process(project_f
     """There the FMUs import the project packages from their own resources, first come first
     served: each FMU must carry what any of them may look up through the shared `interface`."""
     ssp = plant_controller_ssp(project_fmus, tmp_path / "ssp")
-    code = ("import argparse, sys; from cosim.master import add_simulate_command;"
+    code = ("import argparse, sys; from cosim.master.cli import add_simulate_command;"
             "p = argparse.ArgumentParser(); add_simulate_command(p.add_subparsers());"
             "a = p.parse_args(sys.argv[1:]); raise SystemExit(a.handler(a))")
     result = subprocess.run([sys.executable, "-c", code, "simulate", str(ssp), "--stop-time", "0.2",

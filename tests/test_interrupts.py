@@ -129,10 +129,9 @@ def test_a_killed_run_leaves_its_lock_and_no_summary_and_its_fmus_go_with_the_ne
                            cwd=REPO_ROOT, capture_output=True, text=True)
     assert again.returncode == 2 and f"output folder {out}: holds a killed run" in again.stderr
     assert "--overwrite" in again.stderr and "Traceback" not in again.stderr
-    from cosim.master import _unzip_area
-    _unzip_area.cache_clear()
-    try:
-        _unzip_area()                                                     # what the next cosim run does first
-    finally:
-        _unzip_area.cache_clear()
-    assert not left[0].exists()
+    short = tmp_path / "short.toml"
+    short.write_text(LONG_RUN.replace("end_time = 120.0", "end_time = 0.1"))
+    next_run = subprocess.run([sys.executable, "-m", "cosim", "run", str(short), "--out", str(tmp_path / "next"),
+                               "--no-plots"], cwd=REPO_ROOT, capture_output=True, text=True)
+    assert next_run.returncode == 1, next_run.stderr                      # a timeout at 0.1 s
+    assert not left[0].exists()                                           # the killed run's FMUs went with it

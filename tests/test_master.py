@@ -8,43 +8,18 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from cosim.master import (CosimError, InterfaceMismatchError, SspError, add_simulate_command, read_ssp,
-                          simulate_ssp)
-from cosim.ssp import ComponentSpec, write_ssp
-from cosim.trajectory import read_trajectory
-from fmus.catalog import build_test_fmus
+from cosim.master import (CosimError, CsvRecorder, Execution, InterfaceMismatchError, LastValues, Observer, SspError,
+                          read_ssp, simulate_ssp)
+from cosim.master.cli import add_simulate_command
+from cosim.master.ssp import ComponentSpec, write_ssp
+from cosim.master.trajectory import read_trajectory
+from systems import STEP, STOP, integer, oscillator, real
 
 REPO = Path(__file__).resolve().parents[1]
-STEP = 0.1
-STOP = 2.0
-
-
-def real(name):
-    return SimpleNamespace(name=name, type="Real")
-
-
-def integer(name):
-    return SimpleNamespace(name=name, type="Integer")
-
-
-@pytest.fixture(scope="session")
-def fmus(request):
-    return build_test_fmus(request.config.cache.mkdir("test-fmus"))
-
-
-def oscillator(fmus, ssp_dir, **ssp_options):
-    """x_a' = x_b, x_b' = -x_a split across two integrator FMUs: a harmonic oscillator."""
-    def integrator(name, gain, x0):
-        return ComponentSpec(name, fmus["integrator"], [real("u")], [real("x"), integer("steps")],
-                             {"gain": gain, "x0": x0})
-    return write_ssp(ssp_dir, [integrator("a", 1.0, 1.0), integrator("b", -1.0, 0.0)],
-                     connections=[("a", "x", "b", "u"), ("b", "x", "a", "u")],
-                     step_size=STEP, stop_time=STOP, **ssp_options)
 
 
 def follower(fmus, ssp_dir, failure, fail_at=0.5):
@@ -112,29 +87,33 @@ def test_stop_time_and_step_override_the_default_experiment(oscillator_ssp, tmp_
     assert len(read_trajectory(tmp_path / "trajectory.csv")) == 11
 
 
-def test_on_row_sees_every_row_and_can_end_the_run(oscillator_ssp, tmp_path):
+def test_observers_see_every_row_and_a_stop_condition_ends_the_run(oscillator_ssp, tmp_path):
     seen = []
 
-    def on_row(t, row):
-        seen.append((t, row["b.x"]))
-        return row["b.x"] < -0.5  # stop once b has swung below -0.5
+    class Watch(Observer):
+        def step_complete(self, t, values):
+            seen.append((t, values["b.x"]))
 
-    summary = simulate_ssp(oscillator_ssp, out_dir=tmp_path, on_row=on_row)
+    execution = Execution(oscillator_ssp)
+    execution.add_observer(CsvRecorder(tmp_path / "trajectory.csv"))
+    execution.add_observer(Watch())
+    last = LastValues()
+    execution.add_observer(last)
+    execution.stop_when(lambda t, values: values["b.x"] < -0.5)  # stop once b has swung below -0.5
+    summary = execution.run()
     rows = read_trajectory(tmp_path / "trajectory.csv")
     assert summary["outcome"] == "stopped" and summary["sim_time"] == rows["time"][-1] < STOP
     assert seen == list(zip(rows["time"], rows["b.x"]))
     assert rows["b.x"][-1] < -0.5 <= rows["b.x"][-2]
+    assert last.time == rows["time"][-1] and last.values["b.x"] == rows["b.x"][-1]
 
 
-def test_without_the_record_on_row_still_sees_every_row(oscillator_ssp, tmp_path):
-    recorded = simulate_ssp(oscillator_ssp, out_dir=tmp_path / "recorded")
-    seen = []
-    summary = simulate_ssp(oscillator_ssp, out_dir=tmp_path / "plain", record=False,
-                           on_row=lambda t, row: seen.append((t, row["b.x"])) and False)
-    assert summary["outcome"] == recorded["outcome"] == "completed"
-    assert not (tmp_path / "plain" / "trajectory.csv").exists() and (tmp_path / "plain" / "summary.json").exists()
-    rows = read_trajectory(tmp_path / "recorded" / "trajectory.csv")
-    assert seen == list(zip(rows["time"], rows["b.x"]))
+def test_an_execution_runs_once_and_observing_alone_never_stops_it(oscillator_ssp):
+    execution = Execution(oscillator_ssp)
+    execution.add_observer(LastValues())
+    assert execution.run()["outcome"] == "completed"
+    with pytest.raises(CosimError, match="runs once"):
+        execution.run()
 
 
 def test_inline_parameter_values_are_read_too(oscillator_ssp, tmp_path):
@@ -320,7 +299,7 @@ def test_cli_runs_and_exits_zero(oscillator_ssp, tmp_path, capsys):
 
 def run_cli_process(*argv):
     """The simulate command in a fresh process, as a user runs it."""
-    code = ("import argparse, sys; from cosim.master import add_simulate_command;"
+    code = ("import argparse, sys; from cosim.master.cli import add_simulate_command;"
             "p = argparse.ArgumentParser(); add_simulate_command(p.add_subparsers());"
             "a = p.parse_args(sys.argv[1:]); raise SystemExit(a.handler(a))")
     return subprocess.run([sys.executable, "-c", code, "simulate", *map(str, argv)], capture_output=True, text=True,
@@ -341,3 +320,21 @@ def test_cli_user_mistake_prints_one_line_without_traceback(oscillator_ssp, fmus
     assert result.returncode == 2
     assert result.stderr.startswith("error: 5 interface mismatch(es)")
     assert "Traceback" not in result.stderr
+
+
+VEHICLE_PACKAGES = ("plant", "controller", "fmu", "controllers", "vehicles", "scenarios", "sweeps")
+ORCHESTRATION = ("cosim.run", "cosim.cosim_run", "cosim.standalone", "cosim.outcome", "cosim.batch", "cosim.course",
+                 "cosim.compare", "cosim.reference", "cosim.plots")
+
+
+def test_python_m_cosim_simulate_imports_nothing_of_the_vehicle(oscillator_ssp, tmp_path):
+    """The generic master runs any SSP without loading the plant, the controller, the FMU layer or
+    the vehicle's orchestration: `python -X importtime` lists every module the process imported."""
+    result = subprocess.run([sys.executable, "-X", "importtime", "-m", "cosim", "simulate", str(oscillator_ssp),
+                             "--out", str(tmp_path)], capture_output=True, text=True, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    imported = {line.rsplit("|", 1)[-1].strip() for line in result.stderr.splitlines()
+                if line.startswith("import time:")}
+    assert "cosim.master.execution" in imported  # the listing is read right
+    vehicle = sorted(m for m in imported if m.split(".")[0] in VEHICLE_PACKAGES or m in ORCHESTRATION)
+    assert vehicle == []

@@ -19,12 +19,10 @@ from controller.settings import DEFAULT_SETTINGS
 from cosim.compare import REFERENCE_DIR, Comparison, compare_run, file_sha256, plot_failures
 from cosim.reference import load_cases, update_references
 from cosim.run import run_scenario
-from cosim.trajectory import read_trajectory
+from cosim.master.trajectory import read_trajectory
 from interface.config import REPO_ROOT, load_toml
 from interface.scenario import Scenario, load_scenario
 from interface.signals import MODES
-
-pytest.importorskip("plant.exudyn_build")  # the plant chooses the Exudyn build
 
 CASES = load_cases()
 COMPARED = ("x", "z", "pitch", "bend_angle", "ext_front", "ext_rear", "mode")
@@ -105,7 +103,9 @@ def test_reference_files_hold_what_made_them_and_nothing_machine_bound(name):
     assert meta["command"] == f"python -m cosim reference update {name}"
     assert meta["tolerances"] == case["tolerances"], f"cases.toml tolerances changed: `{meta['command']}`"
     assert set(COMPARED) <= set(meta["tolerances"])
-    assert {"exudyn", "fmpy", "pythonfmu", "numpy", "code"} <= set(meta["versions"])
+    assert {"exudyn", "fmpy", "pythonfmu", "numpy"} <= set(meta["versions"])
+    # no hash of the code: it was never checked, and it rewrote every reference on a comment edit
+    assert "code" not in meta["versions"]
     assert read_trajectory(REFERENCE_DIR / f"{name}.csv").dtype.names == ("time", *meta["tolerances"])
     for path in (REFERENCE_DIR / f"{name}.csv", REFERENCE_DIR / f"{name}.json"):
         assert_not_machine_bound(path.read_text(), path)

@@ -20,7 +20,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from interface.config import ConfigError
+from .errors import CosimError
+
+
+class FolderError(CosimError):
+    """An output folder that cannot be used: in use, holding an earlier run, not writable."""
 
 
 class OutputError(Exception):
@@ -49,8 +53,8 @@ class OwnedFolder:
     """`with OwnedFolder(path, earlier_files, overwrite):` the folder is this process's.
 
     `earlier_files` are the names a run of this kind writes; when some are there already the
-    folder is refused (ConfigError), or, with `overwrite`, those (and only those) are removed
-    first. Bad folders (a file, under a file, not writable, a name too long) are ConfigErrors
+    folder is refused (FolderError), or, with `overwrite`, those (and only those) are removed
+    first. Bad folders (a file, under a file, not writable, a name too long) are FolderErrors
     naming the folder; nothing is written into a refused folder."""
 
     def __init__(self, path: str | Path, earlier_files: Sequence[str] = (), overwrite: bool = False,
@@ -60,8 +64,8 @@ class OwnedFolder:
         self.hint = hint
         self._fd: int | None = None
 
-    def _refuse(self, problem: str) -> ConfigError:
-        return ConfigError(f"output folder {self.path}", None, problem)
+    def _refuse(self, problem: str) -> FolderError:
+        return FolderError(f"output folder {self.path}: {problem}")
 
     def __enter__(self) -> "OwnedFolder":
         try:
