@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from warnings import catch_warnings, simplefilter
 
 import numpy as np
 from fmpy.util import validate_signal
@@ -134,25 +135,53 @@ def compare_signal(name: str, t: np.ndarray, y: np.ndarray, t_ref: np.ndarray, y
 
 
 def compare_files(run_csv: str | Path, reference_csv: str | Path,
-                  tolerances: Mapping[str, Mapping[str, float]], warnings: tuple[str, ...] = ()) -> Comparison:
+                  tolerances: Mapping[str, Mapping[str, float]], warnings: tuple[str, ...] = (),
+                  problems: tuple[str, ...] = ()) -> Comparison:
+    """The run's signals against the reference's. Fails (problems) on a value that is not a
+    number, and on a run or reference that ends more than a step before the other; a file that
+    is no trajectory, or lacks a compared column, is bad input (ConfigError)."""
     run_csv, reference_csv = Path(run_csv), Path(reference_csv)
-    run, reference = read_trajectory(run_csv), read_trajectory(reference_csv)
-    problems = []
-    results = []
-    for name in tolerances:
-        missing = [str(path) for path, data in ((run_csv, run), (reference_csv, reference))
-                   if name not in data.dtype.names]
+    run, reference = load_trajectory(run_csv, "run"), load_trajectory(reference_csv, "reference")
+    for path, data in ((run_csv, run), (reference_csv, reference)):
+        missing = [name for name in tolerances if name not in data.dtype.names]
         if missing:
-            problems.append(f"{name}: no such column in {', '.join(missing)}")
-            continue
-        results.append(compare_signal(name, run["time"], run[name], reference["time"], reference[name],
-                                      tolerances[name]))
-    # validate_signal does not look past the run's last sample: a run that stopped early fails here.
-    slack = max((t["time"] for t in tolerances.values()), default=0.0) + _sample(reference["time"])
-    if run["time"][-1] < reference["time"][-1] - slack:
-        problems.append(f"the run ends at t = {run['time'][-1]:.2f} s, the reference goes on to "
-                        f"t = {reference['time'][-1]:.2f} s")
-    return Comparison(run_csv, reference_csv, tuple(results), tuple(problems), warnings)
+            raise ConfigError(path, None, f"no column {', '.join(missing)} (the compared signals: {', '.join(tolerances)})")
+    unusable = []  # values that no tube can judge: the signals are not compared
+    for what, data in (("run", run), ("reference", reference)):
+        for name in ("time", *tolerances):
+            bad = np.flatnonzero(~np.isfinite(data[name]))
+            if bad.size:
+                unusable.append(f"{name}: {bad.size} values of the {what} are not numbers "
+                                f"(first in row {bad[0] + 1}, t = {data['time'][bad[0]]:.2f} s)")
+    if min(len(run), len(reference)) < 2:
+        unusable.append(f"the {'run' if len(run) < 2 else 'reference'} holds a single row: nothing to compare")
+    problems = [*problems, *unusable]
+    # validate_signal does not look past the run's last sample: a run that stopped early, or a
+    # reference shorter than the run, fails here.
+    step = max(_sample(run["time"]), _sample(reference["time"]))
+    ends = {"run": float(run["time"][-1]), "reference": float(reference["time"][-1])}
+    shorter, longer = sorted(ends, key=ends.get)
+    if ends[longer] - ends[shorter] > step * (1 + 1e-6):
+        problems.append(f"the {shorter} ends at t = {ends[shorter]:.2f} s, the {longer} goes on to "
+                        f"t = {ends[longer]:.2f} s")
+    results = () if unusable else tuple(
+        compare_signal(name, run["time"], run[name], reference["time"], reference[name], tolerances[name])
+        for name in tolerances)
+    return Comparison(run_csv, reference_csv, results, tuple(problems), warnings)
+
+
+def load_trajectory(path: Path, what: str) -> np.ndarray:
+    """A trajectory CSV for the comparison; anything else is a ConfigError naming the file."""
+    if not path.is_file():
+        raise ConfigError(path, None, f"no {what} trajectory here (expected a CSV file)")
+    try:
+        with catch_warnings():
+            simplefilter("ignore")  # numpy warns of an empty file before failing on it
+            return read_trajectory(path)
+    except ValueError as error:
+        detail = str(error).split("\n")[0].removeprefix(f"{path}: ")
+        raise ConfigError(path, None, f"expected a {what} trajectory: a header starting with 'time' and at least "
+                                      f"one row of numbers ({detail})") from None
 
 
 def _sample(t: np.ndarray) -> float:
@@ -197,7 +226,14 @@ def resolve_reference(ref: str | Path) -> tuple[Path, dict[str, Any] | None]:
     if not path.is_file():
         raise ConfigError(ref, None, f"no reference CSV {path}")
     meta_path = path.with_suffix(".json")
-    return path, (json.loads(meta_path.read_text()) if meta_path.is_file() else None)
+    return path, (read_json(meta_path) if meta_path.is_file() else None)
+
+
+def read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        raise ConfigError(path, None, f"expected JSON: {error}") from None
 
 
 def file_sha256(path: str | Path) -> str:
@@ -205,25 +241,38 @@ def file_sha256(path: str | Path) -> str:
 
 
 def compare_run(run_dir: str | Path, ref: str | Path) -> Comparison:
-    """A run folder (trajectory.csv, summary.json) against a reference (name or CSV path)."""
+    """A run folder (trajectory.csv, summary.json) against a reference (name or CSV path). A run
+    of another scenario than the reference's (the SHA-256 of the scenario file, both record it)
+    fails."""
     run_dir = Path(run_dir)
     reference_csv, meta = resolve_reference(ref)
-    warnings = []
+    warnings, problems = [], []
+    meta_path = reference_csv.with_suffix(".json")
     if meta is not None:
-        tolerances = check_tolerances(meta.get("tolerances"), reference_csv.with_suffix(".json"))
-        scenario = REPO_ROOT / meta["scenario"]
-        if scenario.is_file() and file_sha256(scenario) != meta["scenario_sha256"]:
+        if not isinstance(meta, Mapping):
+            raise ConfigError(meta_path, None, "expected a JSON object (scenario, scenario_sha256, tolerances, ...)")
+        tolerances = check_tolerances(meta.get("tolerances"), meta_path)
+        scenario = REPO_ROOT / str(meta.get("scenario"))
+        if scenario.is_file() and file_sha256(scenario) != meta.get("scenario_sha256"):
             warnings.append(f"{meta['scenario']} changed since the reference was made: regenerate it with "
-                            f"`{meta['command']}` if the change is meant")
+                            f"`{meta.get('command')}` if the change is meant")
     else:
         tolerances = default_tolerances()
-        warnings.append(f"no {reference_csv.with_suffix('.json').name} beside the reference: default tolerances")
+        warnings.append(f"no {meta_path.name} beside the reference: default tolerances, the scenario unchecked")
     summary_path = run_dir / "summary.json"
-    if meta is not None and summary_path.is_file():
-        summary = json.loads(summary_path.read_text())
-        if summary.get("coupling") and summary["coupling"] != meta.get("coupling"):
+    summary = read_json(summary_path) if summary_path.is_file() else None
+    if summary is not None and not isinstance(summary, Mapping):
+        raise ConfigError(summary_path, None, "expected a JSON object (a run's summary)")
+    if meta is not None:
+        ran, made_from = (summary or {}).get("scenario_sha256"), meta.get("scenario_sha256")
+        if ran is None:
+            warnings.append(f"{summary_path} does not say which scenario ran (scenario_sha256): not checked")
+        elif ran != made_from:
+            problems.append(f"the run is of another scenario than the reference: its scenario file has SHA-256 "
+                            f"{ran[:12]}..., the reference's ({meta.get('scenario')}) {str(made_from)[:12]}...")
+        if summary and summary.get("coupling") and summary["coupling"] != meta.get("coupling"):
             warnings.append(f"the run is {summary['coupling']}, the reference {meta.get('coupling')}")
-    return compare_files(run_dir / "trajectory.csv", reference_csv, tolerances, tuple(warnings))
+    return compare_files(run_dir / "trajectory.csv", reference_csv, tolerances, tuple(warnings), tuple(problems))
 
 
 def add_compare_command(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:

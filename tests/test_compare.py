@@ -201,3 +201,88 @@ def test_reference_update_then_an_identical_run_passes(tmp_path):
     run_scenario(REPO_ROOT_SCENARIO, coupling="standalone", out_dir=tmp_path / "again", plots=False)
     comparison = compare_run(tmp_path / "again", tmp_path / "short.csv")
     assert comparison.passed and not comparison.warnings, comparison.report()
+
+
+def compare_cli(run_dir: Path, reference: Path, capsys) -> tuple[int, str, str]:
+    from cosim.cli import main
+
+    code = main(["compare", str(run_dir), str(reference), "--plots", str(run_dir.parent / "plots")])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_values_that_are_not_numbers_fail_in_the_run_or_the_reference(tmp_path, reference, capsys):
+    t, rows = trajectory()
+    write_run(tmp_path / "nan_run", t, {**rows, "x": np.full_like(t, np.nan)})
+    code, out, _ = compare_cli(tmp_path / "nan_run", reference, capsys)
+    assert code == 1 and f"FAIL: x: {len(t)} values of the run are not numbers (first in row 1, t = 0.00 s)" in out
+    t, rows = trajectory()
+    write_run(tmp_path / "nan_ref", t, {**rows, "pitch": np.where(t > 5.0, np.nan, rows["pitch"])})
+    nan_reference = tmp_path / "refs" / "nan.csv"
+    write_reference_csv(tmp_path / "nan_ref" / "trajectory.csv", nan_reference, TOLERANCES)
+    write_run(tmp_path / "same", *trajectory())
+    code, out, _ = compare_cli(tmp_path / "same", nan_reference, capsys)
+    assert code == 1 and "FAIL: pitch: " in out and "of the reference are not numbers" in out
+
+
+def test_a_reference_or_run_shorter_than_the_other_by_more_than_a_step_fails(tmp_path, reference, capsys):
+    one_row = tmp_path / "refs" / "one_row.csv"
+    one_row.write_text("\n".join(reference.read_text().splitlines()[:2]) + "\n")
+    write_run(tmp_path / "same", *trajectory())
+    code, out, _ = compare_cli(tmp_path / "same", one_row, capsys)
+    assert code == 1 and "FAIL: the reference holds a single row" in out
+    assert "FAIL: the reference ends at t = 0.00 s, the run goes on to t = 10.00 s" in out
+    write_run(tmp_path / "longer", *trajectory(end=10.5))
+    code, out, _ = compare_cli(tmp_path / "longer", reference, capsys)
+    assert code == 1 and "FAIL: the reference ends at t = 10.00 s, the run goes on to t = 10.50 s" in out
+    write_run(tmp_path / "one_more_step", *trajectory(end=10.0 + DT))
+    assert compare_cli(tmp_path / "one_more_step", reference, capsys)[0] == 0
+
+
+def test_a_run_of_another_scenario_than_the_references_fails(tmp_path, reference, capsys):
+    meta = {"scenario": "scenarios/flat.toml", "scenario_sha256": "a" * 64, "coupling": "standalone",
+            "command": "python -m cosim reference update bump", "tolerances": TOLERANCES}
+    reference.with_suffix(".json").write_text(json.dumps(meta))
+    write_run(tmp_path / "other", *trajectory())
+    (tmp_path / "other" / "summary.json").write_text(json.dumps({"scenario_sha256": "b" * 64,
+                                                                 "coupling": "standalone"}))
+    code, out, _ = compare_cli(tmp_path / "other", reference, capsys)
+    assert code == 1 and "FAIL: the run is of another scenario than the reference" in out
+    (tmp_path / "other" / "summary.json").write_text(json.dumps({"scenario_sha256": "a" * 64}))
+    assert compare_cli(tmp_path / "other", reference, capsys)[0] == 0
+
+
+@pytest.mark.parametrize("broken, expected", [
+    ("no_run", "no run trajectory here"),
+    ("header_only_run", "expected a run trajectory: a header starting with 'time' and at least one row"),
+    ("empty_reference", "expected a reference trajectory"),
+    ("no_time_column", "expected a run trajectory"),
+    ("corrupt_reference_json", "bump.json: expected JSON"),
+    ("corrupt_summary_json", "summary.json: expected JSON"),
+    ("missing_column", "trajectory.csv: no column ext_rear"),
+])
+def test_bad_input_to_compare_is_a_one_line_error_exit_2(tmp_path, reference, capsys, broken, expected):
+    run_dir = tmp_path / "run"
+    write_run(run_dir, *trajectory())
+    run_csv = run_dir / "trajectory.csv"
+    lines = run_csv.read_text().splitlines()
+    if broken == "no_run":
+        run_csv.unlink()
+    elif broken == "header_only_run":
+        run_csv.write_text(lines[0] + "\n")
+    elif broken == "empty_reference":
+        reference.write_text("")
+    elif broken == "no_time_column":
+        run_csv.write_text("\n".join(line.split(",", 1)[1] for line in lines) + "\n")
+    elif broken == "corrupt_reference_json":
+        reference.with_suffix(".json").write_text('{"tolerances": ')
+    elif broken == "corrupt_summary_json":
+        reference.with_suffix(".json").write_text(json.dumps({"scenario": "scenarios/flat.toml", "tolerances": TOLERANCES}))
+        (run_dir / "summary.json").write_text("\0\0")
+    else:
+        t, rows = trajectory()
+        run_csv.unlink()
+        write_run(run_dir, t, {k: v for k, v in rows.items() if k != "ext_rear"})
+    code, out, err = compare_cli(run_dir, reference, capsys)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("error: ") and expected in err

@@ -89,9 +89,13 @@ def _fmt(value: float) -> str:
 def read_trajectory(path: str | Path) -> np.ndarray:
     """A trajectory CSV as a numpy structured array with one field per column."""
     path = Path(path)
-    data = np.genfromtxt(path, delimiter=",", names=True, deletechars="", dtype=float, encoding="utf-8")
+    expected = "expected a header starting with 'time' and at least one row"
+    try:
+        data = np.genfromtxt(path, delimiter=",", names=True, deletechars="", dtype=float, encoding="utf-8")
+    except IndexError:  # numpy's way of saying the file is empty
+        raise ValueError(f"{path}: not a trajectory (an empty file; {expected})") from None
     if data.size == 0 or data.dtype.names is None or "time" not in data.dtype.names:
-        raise ValueError(f"{path}: not a trajectory (expected a header starting with 'time' and at least one row)")
+        raise ValueError(f"{path}: not a trajectory ({expected})")
     return np.atleast_1d(data)
 
 
