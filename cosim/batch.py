@@ -52,7 +52,7 @@ from .master.interrupts import Interrupted, deferred, stopped_by_signals
 from .master.outdir import OwnedFolder, write_json
 from .master.trajectory import last_time
 from .course import DEFAULT_SETTINGS as DEFAULT_COURSE_SETTINGS, generate_course, load_course_settings
-from .run import COUPLINGS
+from .run import COUPLINGS, controller_settings
 
 SWEEP_KEYS = {"name", "base", "coupling", "grid", "random", "wall_limit", "run_plots", "plots"}
 RANDOM_KEYS = {"count", "seed", "course"}
@@ -224,7 +224,7 @@ def expand_runs(sweep: Sweep, runner: str = DEFAULT_RUNNER) -> list[Run]:
                 set_dotted(scenario, key, value, vehicle_defaults, sweep.source, f"{section}.{key}")
         source = f"{sweep.source} (run {index}: {_describe(values)})"
         scn = scenario_from_dict(scenario, source=source)
-        _check_controller(scn, source)
+        _check_controller(scn)
         run_id = hashlib.sha256(json.dumps({"scenario": scenario, "coupling": sweep.coupling, "code": code,
                                             "runner": runner}, sort_keys=True).encode()).hexdigest()[:12]
         runs.append(Run(index=index, run_id=run_id, values=values, scenario=scenario,
@@ -275,12 +275,10 @@ def set_dotted(scenario: dict[str, Any], key: str, value: Any, vehicle_defaults:
             raise ConfigError(source, shown_key, f"{'.'.join(parts[:depth])} is a value, not a table or list")
 
 
-def _check_controller(scn, source: str) -> None:
+def _check_controller(scn) -> None:
     """The controller overrides of a run, checked by the controller's settings loader."""
-    if not scn.controller:
-        return
-    from controller import load_settings
-    load_settings(scn.params, scn.speed, overrides=scn.controller, overrides_source=source)
+    if scn.controller:
+        controller_settings(scn)
 
 
 def _describe(values: Mapping[str, Any]) -> str:

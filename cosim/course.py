@@ -184,6 +184,11 @@ def _shown(path: str) -> str:
 
 
 def course_command(args: argparse.Namespace) -> int:
+    if args.seed < 0:
+        raise ConfigError("command line", "--seed", f"expected a seed of 0 or more, got {args.seed}")
+    out = Path(args.out)
+    if out.is_dir():
+        raise ConfigError("command line", "--out", f"{out} is a folder; expected the scenario file to write")
     overrides: dict[str, Any] = {}
     if args.obstacles is not None:
         overrides["obstacle_count"] = args.obstacles
@@ -195,14 +200,20 @@ def course_command(args: argparse.Namespace) -> int:
     base["terrain"]["friction"], base["speed"] = args.friction, args.speed
     scenario = course.apply(base)
     scenario["name"] = args.name or f"course-{args.seed}"
-    scenario_from_dict(scenario, source=args.out)  # the file must load as a scenario
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    try:  # the file must load as a scenario
+        scenario_from_dict(scenario, source="the course drawn")
+    except ConfigError as error:
+        raise ConfigError(f"the course drawn (nothing written to {out})", error.key,
+                          f"{error.problem}; fewer obstacles or a higher speed make a shorter course") from None
     command = " ".join(["python -m cosim course", f"--seed {args.seed}", f"--settings {_shown(args.settings)}",
                         *([f"--obstacles {args.obstacles}"] if args.obstacles is not None else []),
                         *([f"--roughness {args.roughness}"] if args.roughness is not None else []),
                         f"--friction {args.friction}", f"--speed {args.speed}", f"--out {args.out}"])
-    out.write_text(course_scenario_text(scenario, course, command))
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(course_scenario_text(scenario, course, command))
+    except OSError as error:
+        raise ConfigError("command line", "--out", f"cannot write {out}: {error.strerror}") from None
     count = len(course.obstacles)
     print(f"wrote {out}: {count} obstacle{'' if count == 1 else 's'}, goal at x = {course.goal_x} m")
     return 0

@@ -17,7 +17,7 @@ import tomli_w
 from controller import load_settings
 from interface.config import ConfigError, decode_text, parse_toml
 from interface.resources import scenario_path
-from interface.scenario import scenario_from_dict
+from interface.scenario import Scenario, scenario_from_dict
 from interface.vehicle import vehicle_mass
 from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, GROUND_TRUTH_NAMES, SENSOR_NAMES, mode_name
 from interface.variants import CONTROLLERS, DEFAULT_CONTROLLER, DEFAULT_PLANT, PLANTS, variant
@@ -67,7 +67,7 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
     text, source, digest = scenario_text(scenario)
     scn = scenario_from_dict(parse_toml(text, source), source=source)
     # read before anything runs: a bad [controller] table fails here, naming the scenario
-    settings = load_settings(scn.params, scn.speed, overrides=scn.controller, overrides_source=scn.source)
+    settings = controller_settings(scn)
     out = Path(out_dir) if out_dir is not None else default_out_dir(scn.name)
     with OwnedFolder(out, RUN_FILES, overwrite):
         summary = _run_in(out, scn, text, digest, coupling, controller, plant, settings, progress, plots,
@@ -152,6 +152,18 @@ def _run_in(out: Path, scn, text: str, digest: str, coupling: str, controller: s
             write_json(out / "summary.json", summary)
             raise
     return summary
+
+
+def controller_settings(scn: Scenario):
+    """The controller's settings with the scenario's [controller] table applied; an error in the
+    table names its key as the scenario file holds it (controller.KEY)."""
+    try:
+        return load_settings(scn.params, scn.speed, overrides=scn.controller, overrides_source=scn.source)
+    except ConfigError as error:
+        if error.source != scn.source:  # the controller's own settings file
+            raise
+        raise ConfigError(error.source, f"controller.{error.key}" if error.key else "controller",
+                          error.problem) from None
 
 
 def scenario_text(scenario: str | Path | Mapping[str, Any]) -> tuple[str, str, str]:

@@ -288,7 +288,7 @@ def test_controller_keys_are_checked_by_the_controller_before_anything_runs(tmp_
     bad = write_sweep(tmp_path, '[grid]\n"controller.thresholds.stepr" = [0.2]\n', "bad.toml")
     with pytest.raises(ConfigError) as error:
         expand_runs(load_sweep(bad))
-    assert error.value.key == "thresholds.stepr" and "bad.toml (run 0" in error.value.source
+    assert error.value.key == "controller.thresholds.stepr" and "bad.toml (run 0" in error.value.source
 
 
 def test_dry_run_lists_the_runs_and_runs_nothing(tmp_path, capsys):
