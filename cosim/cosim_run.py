@@ -26,7 +26,7 @@ def simulate_cosim(scenario_toml: str, end_time: float, step_size: float, plant:
     (interface/variants.py) in the master's `algorithm` order
     (Gauss-Seidel: the controller steps first, as in the paper's control step); returns the
     master's summary with the paths of the SSP directory and the FMUs used."""
-    from fmu.project_ssp import write_project_ssp
+    from .project_ssp import write_project_ssp  # builds the FMUs: pythonfmu, only for a cosim run
 
     ssp_dir = write_project_ssp(out / "ssp", scenario_toml, plant=plant, controller=controller,
                                 stop_time=end_time, step_size=step_size)

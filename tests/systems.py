@@ -11,7 +11,7 @@ from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 from libcosimpy.CosimObserver import CosimObserver
 
 from cosim.master.ssp import ComponentSpec, write_ssp
-from fmu.project_ssp import write_project_ssp
+from cosim.project_ssp import write_project_ssp
 from interface.resources import data_file
 
 STEP = 0.1

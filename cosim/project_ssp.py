@@ -4,12 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cosim.master.ssp import DEFAULT_STEP_SIZE, ComponentSpec, write_ssp
+from fmu.build import DEFAULT_OUT_DIR, build_fmus
 from interface.signals import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS
-
 from interface.variants import DEFAULT_CONTROLLER, DEFAULT_PLANT, variant
 
-from .build import DEFAULT_OUT_DIR, build_fmus
+from .master.ssp import DEFAULT_STEP_SIZE, ComponentSpec, write_ssp
 
 
 def write_project_ssp(ssp_dir: str | Path, scenario_toml: str, plant: str = DEFAULT_PLANT,
