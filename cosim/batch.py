@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from interface.config import ConfigError, coerce_like, check_range, load_toml, require
-from interface.resources import package_dir
+from interface.resources import files_digest, package_dir
 from interface.scenario import load_scenario, scenario_from_dict
 from interface.vehicle import SECTIONS as VEHICLE_SECTIONS, load_vehicle
 
@@ -269,20 +269,14 @@ def _describe(values: Mapping[str, Any]) -> str:
 
 def code_version() -> str:
     """A hash of the code and parameter files that decide a run's result, and the pinned packages."""
-    digest = hashlib.sha256()
-    for part in CODE_PARTS:
-        root = package_dir(part)
-        files = sorted(p for p in root.rglob("*") if p.suffix in (".py", ".toml") and "__pycache__" not in p.parts
-                       and not (part == "cosim" and p.name in TOOLING))
-        for file in files:
-            digest.update(f"{part}/{file.relative_to(root)}".encode())
-            digest.update(file.read_bytes())
+    versions = []
     for package in VERSIONED_PACKAGES:
         try:
-            digest.update(f"{package}=={metadata.version(package)}".encode())
+            versions.append(f"{package}=={metadata.version(package)}")
         except metadata.PackageNotFoundError:
-            digest.update(f"{package} missing".encode())
-    return digest.hexdigest()[:16]
+            versions.append(f"{package} missing")
+    return files_digest([package_dir(part) for part in CODE_PARTS], salt=" ".join(versions),
+                        keep=lambda f: f.suffix in (".py", ".toml") and f.name not in TOOLING)[:16]
 
 
 # ---------------------------------------------------------------------------------------------

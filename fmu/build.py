@@ -6,7 +6,6 @@ output (and calculated parameter) whose initial is "approx" or "calculated"; `bu
 """
 from __future__ import annotations
 
-import hashlib
 import io
 import os
 import tempfile
@@ -18,7 +17,7 @@ from xml.etree import ElementTree
 import pythonfmu
 from pythonfmu import FmuBuilder
 
-from interface.resources import package_dir
+from interface.resources import files_digest, package_dir
 from interface.variants import VARIANTS
 
 FMU_SOURCES = package_dir("fmu")
@@ -100,13 +99,7 @@ def build_fmu(script: str | Path, fmu_path: str | Path, project_files: Iterable[
 
 def sources_digest(paths: Iterable[Path]) -> str:
     """SHA-256 over the names and contents of every source file under `paths`, and pythonfmu's version."""
-    sha = hashlib.sha256(pythonfmu.__version__.encode())
-    for root in paths:
-        files = [root] if root.is_file() else sorted(
-            f for f in root.rglob("*") if f.is_file() and "__pycache__" not in f.parts)
-        for f in files:
-            sha.update(str(f.relative_to(root.parent)).encode() + b"\0" + f.read_bytes())
-    return sha.hexdigest()
+    return files_digest(paths, salt=pythonfmu.__version__)
 
 
 def add_initial_unknowns(fmu_path: Path) -> None:

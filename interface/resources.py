@@ -3,6 +3,8 @@ data (vehicles, controller settings, scenarios, sweeps) ships as package data an
 importlib.resources, never from the location of the code that reads it."""
 from __future__ import annotations
 
+import hashlib
+from collections.abc import Callable, Iterable
 from importlib import resources
 from pathlib import Path
 
@@ -32,6 +34,18 @@ def scenario_path(scenario: str | Path) -> Path:
         return bundled
     known = ", ".join(sorted(p.stem for p in package_dir("scenarios").glob("*.toml")))
     raise ConfigError(scenario, None, f"no such file, and no bundled scenario of that name (bundled: {known})")
+
+
+def files_digest(paths: Iterable[Path], salt: str = "", keep: Callable[[Path], bool] = lambda path: True) -> str:
+    """SHA-256 over `salt` and the names (from each path's parent) and contents of the files under
+    `paths` that `keep` accepts, in a fixed order; caches are never part of it."""
+    sha = hashlib.sha256(salt.encode())
+    for root in paths:
+        files = [root] if root.is_file() else sorted(
+            f for f in root.rglob("*") if f.is_file() and "__pycache__" not in f.parts and keep(f))
+        for f in files:
+            sha.update(str(f.relative_to(root.parent)).encode() + b"\0" + f.read_bytes())
+    return sha.hexdigest()
 
 
 DEFAULT_VEHICLE = data_file("vehicles", "reference.toml")
