@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from interface.config import REPO_ROOT, ConfigError, coerce_like, load_toml, require
+from interface.config import REPO_ROOT, ConfigError, check_name, coerce_like, load_toml, require
 from interface.signals import ALL_SIGNALS
 
 from .compare import CASES_FILE, REFERENCE_DIR, check_tolerances, file_sha256
@@ -40,6 +40,7 @@ def load_cases(cases_file: str | Path = CASES_FILE) -> dict[str, dict[str, Any]]
     cases = {}
     for name, case in require(raw, "cases", cases_file).items():
         prefix = f"cases.{name}"
+        check_name(name, cases_file, prefix)  # it names the reference's CSV and JSON files
         if not isinstance(case, Mapping):
             raise ConfigError(cases_file, prefix, "expected a table (scenario, coupling, tolerances)")
         for key in case:

@@ -180,6 +180,10 @@ def test_bad_case_names_file_and_key(tmp_path):
                      '[cases.a]\nscenario = "scenarios/none.toml"\ncoupling = "cosim"\n')
     with pytest.raises(ConfigError, match=r"cases.a.scenario: no scenario file"):
         load_cases(cases)
+    cases.write_text('[tolerances]\nx = {time = 0.1, value = 0.01}\n'
+                     '[cases."../../escaped"]\nscenario = "scenarios/flat.toml"\ncoupling = "cosim"\n')
+    with pytest.raises(ConfigError, match=r"cases.../../escaped: expected a name of 1 to 100"):
+        load_cases(cases)
 
 
 def test_reference_update_then_an_identical_run_passes(tmp_path):
