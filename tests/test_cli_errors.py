@@ -3,8 +3,6 @@ expected, exit 2, no traceback (a traceback would fail these tests: they call th
 main in this process)."""
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
 from cosim.cli import main

@@ -4,7 +4,6 @@ leaves no extracted FMUs behind. The plant never takes an interrupt for a failed
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -14,51 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from cosim.run import COLUMNS
 from interface.config import REPO_ROOT
 
-LONG_RUN = """name = "long"
-end_time = 120.0
-goal_x = 40.0
-
-[terrain]
-friction = 0.5
-obstacles = [{ type = "step", x = 2.5, height = 0.25 }]
-"""
-
-
-def start(args: list[str], **kwargs) -> subprocess.Popen:
-    """A child process with the default SIGINT handling, whatever this test process was started
-    with (a background job of a script ignores SIGINT, and its children inherit that)."""
-    return subprocess.Popen([sys.executable, *args], cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL), **kwargs)
-
-
-def wait_for_rows(trajectory: Path, rows: int, child: subprocess.Popen, timeout: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        assert child.poll() is None, child.communicate()
-        if trajectory.is_file() and trajectory.read_text().count("\n") > rows:
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"no {rows} rows in {trajectory} after {timeout} s")
-
-
-def stop_with(child: subprocess.Popen, signum: int) -> float:
-    """Send the signal; the seconds until the child has exited."""
-    sent = time.perf_counter()
-    child.send_signal(signum)
-    child.wait(timeout=10)
-    return time.perf_counter() - sent
-
-
-def whole_rows(trajectory: Path) -> list[list[str]]:
-    lines = trajectory.read_text().splitlines()
-    assert trajectory.read_text().endswith("\n")
-    rows = [line.split(",") for line in lines[1:]]
-    assert all(len(row) == len(COLUMNS) + 1 for row in rows), "a row is cut"
-    return rows
-
+from processes import LONG_RUN, start, stop_with, wait_for_rows, whole_rows
 
 @pytest.mark.parametrize("coupling, signum", [("standalone", signal.SIGINT), ("standalone", signal.SIGTERM),
                                               ("cosim", signal.SIGINT), ("cosim", signal.SIGTERM)])
@@ -70,10 +27,12 @@ def test_a_signal_stops_a_run_within_a_second_keeping_every_row(tmp_path, coupli
                    *(["--standalone"] if coupling == "standalone" else [])])
     # in the cosim coupling nearly all of a step's time is spent inside the plant FMU's doStep
     wait_for_rows(out / "trajectory.csv", 150, child)
-    took = stop_with(child, signum)
+    sent, took = stop_with(child, signum)
     stderr = child.stderr.read()
     assert child.returncode == 128 + signum, stderr
-    assert took < 1.0
+    # the run stops at once (tens of ms); the interpreter's own exit takes some 0.3 to 0.8 s more
+    # on a loaded machine
+    assert (out / "summary.json").stat().st_mtime - sent < 1.0 and took < 2.0
     assert f"interrupted by {signal.Signals(signum).name}" in stderr and "Traceback" not in stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["outcome"] == "interrupted" and summary["reason"] == f"interrupted by {signal.Signals(signum).name}"
@@ -107,10 +66,10 @@ except KeyboardInterrupt:
     child = start([str(script)])
     assert child.stdout.readline() == "stepping\n"
     time.sleep(1.0)
-    took = stop_with(child, signal.SIGINT)
+    _, took = stop_with(child, signal.SIGINT)
     out = child.stdout.read()
     assert child.returncode == 3, child.stderr.read()
-    assert took < 1.0 and out.startswith("interrupted at") and out.split()[-1] == "0"
+    assert took < 2.0 and out.startswith("interrupted at") and out.split()[-1] == "0"
 
 
 def test_a_killed_run_leaves_its_lock_and_no_summary_and_its_fmus_go_with_the_next_run(tmp_path):

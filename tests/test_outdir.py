@@ -5,7 +5,6 @@ whole or absent (a real tmpfs mount of a few kB)."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -15,11 +14,10 @@ from pathlib import Path
 import pytest
 
 from cosim.batch import load_sweep
-from cosim.run import COLUMNS
 from interface.config import REPO_ROOT, ConfigError
 from interface.scenario import scenario_from_dict
 
-from test_interrupts import LONG_RUN, start, stop_with, wait_for_rows, whole_rows
+from processes import LONG_RUN, start, stop_with, wait_for_rows, whole_rows
 
 SHORT_RUN = LONG_RUN.replace("end_time = 120.0", "end_time = 0.3")
 
