@@ -580,6 +580,9 @@ def _execute(jobs: list[dict[str, Any]], workers: int | None, scheduler: str | N
             if scheduler:
                 try:
                     client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+                except ValueError as error:
+                    raise ConfigError("command line", "--scheduler", f"expected an address such as "
+                                      f"tcp://HOST:PORT ({error})") from None
                 except (OSError, TimeoutError) as error:
                     raise ConfigError("command line", "--scheduler", f"no dask scheduler answers at {scheduler} "
                                       f"within {SCHEDULER_TIMEOUT} s ({error})") from None

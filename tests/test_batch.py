@@ -378,10 +378,16 @@ def test_a_scheduler_address_where_nothing_listens_is_a_one_line_error(tmp_path)
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 2 and len(lines) == 1, result.stderr
     assert lines[0].startswith(f"error: command line: --scheduler: no dask scheduler answers at tcp://127.0.0.1:{port}")
+    result = subprocess.run([sys.executable, "-m", "cosim", "batch", str(path), "--scheduler", "localhost",
+                             "--out", str(tmp_path / "out")], cwd=REPO_ROOT, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and result.stderr == ("error: command line: --scheduler: expected an address such as "
+                                                        "tcp://HOST:PORT (missing port number in address 'localhost')\n")
 
 
-def test_an_interrupted_batch_stops_its_runs_lists_what_finished_and_resumes(tmp_path):
-    """Ctrl-C as a terminal sends it: SIGINT to the batch and its worker processes."""
+@pytest.mark.parametrize("signum, to_group", [(signal.SIGINT, True), (signal.SIGTERM, False)])
+def test_an_interrupted_batch_stops_its_runs_lists_what_finished_and_resumes(tmp_path, signum, to_group):
+    """Ctrl-C as a terminal sends it (SIGINT to the batch and its worker processes), or SIGTERM
+    to the batch alone, as a job system does."""
     import subprocess
     import sys
 
@@ -398,10 +404,13 @@ def test_an_interrupted_batch_stops_its_runs_lists_what_finished_and_resumes(tmp
         assert time.monotonic() < deadline and batch.poll() is None, batch.communicate()
         time.sleep(0.1)
     sent = time.perf_counter()
-    os.killpg(batch.pid, signal.SIGINT)
+    if to_group:
+        os.killpg(batch.pid, signum)
+    else:
+        batch.send_signal(signum)
     _, stderr = batch.communicate(timeout=30)
     took = time.perf_counter() - sent
-    assert batch.returncode == 130, stderr
+    assert batch.returncode == 128 + signum, stderr
     assert "Traceback" not in stderr and "runs finished, listed in" in stderr
     finished = list(csv.DictReader((out / "summary.csv").open()))
     assert 1 <= len(finished) < 4 and all(row["outcome"] == "timeout" for row in finished)
