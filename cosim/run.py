@@ -193,8 +193,20 @@ def versions() -> dict[str, str]:
 
 
 def default_out_dir(name: str) -> Path:
+    """A new folder ./results/runs/<name>-<timestamp>, with -2, -3, ... when runs of that name
+    start within a second (made here, so that two runs cannot both take one name)."""
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    return Path.cwd() / "results" / "runs" / f"{name}-{stamp}"
+    base = Path.cwd() / "results" / "runs" / f"{name}-{stamp}"
+    folder, number = base, 1
+    while True:
+        try:
+            folder.mkdir(parents=True)
+            return folder
+        except FileExistsError:
+            number += 1
+            folder = base.with_name(f"{base.name}-{number}")
+        except OSError as error:
+            raise ConfigError(f"output folder {folder}", None, f"cannot be created: {error.strerror}") from None
 
 
 def add_run_command(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:

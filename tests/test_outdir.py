@@ -152,3 +152,15 @@ def test_a_goal_not_ahead_of_the_start_is_refused():
         with pytest.raises(ConfigError) as error:
             scenario_from_dict({**scenario, "goal_x": goal})
         assert error.value.key == "goal_x" and "ahead of the start" in error.value.problem
+
+
+def test_runs_of_one_scenario_started_together_get_default_folders_of_their_own(tmp_path):
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(SHORT_RUN.replace("end_time = 0.3", "end_time = 0.05"))
+    runs = [subprocess.Popen([sys.executable, "-m", "cosim", "run", str(scenario), "--standalone", "--no-plots"],
+                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(3)]
+    for run in runs:
+        _, stderr = run.communicate(timeout=120)
+        assert run.returncode == 1, stderr                                  # each a timeout at 0.05 s
+    folders = sorted((tmp_path / "results" / "runs").iterdir())
+    assert len(folders) == 3 and all((f / "summary.json").is_file() for f in folders)
