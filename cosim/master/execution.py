@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import atexit
 import functools
-import json
 import math
+import os
 import shutil
 import tempfile
 import time
@@ -28,7 +28,9 @@ import numpy as np
 
 from .algorithm import ALGORITHMS, Route, connect, make_algorithm
 from .errors import CosimError, FmuFault
+from .interrupts import deferred
 from .observers import CsvRecorder, Observer, ProgressObserver
+from .outdir import write_json
 from .slave import FmuLog, Slave, check_interfaces
 from .ssp import SystemStructure, read_ssp
 
@@ -83,12 +85,14 @@ class Execution:
         started: list[Observer] = []
         try:
             try:
-                for slave in self.slaves.values():
-                    slave.load(unzip_root)
+                with deferred:  # an interrupt inside an FMU's code would be taken for its failure
+                    for slave in self.slaves.values():
+                        slave.load(unzip_root)
                 routes = connect(self.system, self.slaves)
                 algorithm = make_algorithm(self.algorithm_name, self.system, self.slaves, routes)
                 columns = [f"{s.name}.{n}" for s in self.slaves.values() for n in s.column_names]
-                _initialize(self.system, self.slaves, routes, self.start_time, self.stop_time)
+                with deferred:
+                    _initialize(self.system, self.slaves, routes, self.start_time, self.stop_time)
             except CosimError as error:
                 summary["reason"] = str(error)
                 raise
@@ -105,7 +109,8 @@ class Execution:
                     if stopped:
                         break
                     next_time = grid[n]
-                    algorithm.step(sim_time, self.step_size, next_time)
+                    with deferred:
+                        algorithm.step(sim_time, self.step_size, next_time)
                     sim_time = next_time
                     summary.update(steps=n, sim_time=sim_time)
                     values = self._row(columns)
@@ -118,13 +123,16 @@ class Execution:
                 summary["reason"] = str(fault)
             return summary
         except BaseException as error:  # interrupted, or a bug: the summary still says what happened
+            if isinstance(error, KeyboardInterrupt):
+                summary["outcome"] = "interrupted"
             summary["reason"] = summary["reason"] or f"{type(error).__name__}: {error}"
             raise
         finally:
             for observer in started:
                 observer.simulation_ended()
-            for slave in self.slaves.values():
-                slave.close()
+            with deferred:
+                for slave in self.slaves.values():
+                    slave.close()
             summary["wall_time"] = time.perf_counter() - wall_start
             if summary["wall_time"] > 0:
                 summary["real_time_factor"] = (summary["sim_time"] - summary["start_time"]) / summary["wall_time"]
@@ -168,7 +176,7 @@ def simulate_ssp(ssp_dir: str | Path, stop_time: float | None = None, step_size:
 
 
 def write_summary(path: Path, summary: Mapping[str, Any]) -> None:
-    path.write_text(json.dumps(summary, indent=2) + "\n")
+    write_json(path, summary)
 
 
 def time_grid(start_time: float, n_steps: int, step_size: float) -> list[float]:
@@ -176,14 +184,33 @@ def time_grid(start_time: float, n_steps: int, step_size: float) -> list[float]:
     return np.round(start_time + np.arange(n_steps + 1) * step_size, TIME_DIGITS).tolist()
 
 
+UNZIP_PREFIX = "cosim-fmus-"
+
+
 @functools.cache
 def _unzip_area() -> Path:
     """Where this process extracts FMUs, removed when it exits: not sooner, because pythonfmu FMUs
     import their bundled Python packages from there, and the interpreter may import more of them
-    (a submodule not loaded yet) after the run that extracted them has ended."""
-    area = Path(tempfile.mkdtemp(prefix="cosim-fmus-"))
+    (a submodule not loaded yet) after the run that extracted them has ended. Its name holds the
+    pid: the areas of processes that were killed (no exit handler ran) are removed here."""
+    root = Path(tempfile.gettempdir())
+    for stale in root.glob(f"{UNZIP_PREFIX}*-*"):
+        pid = stale.name[len(UNZIP_PREFIX):].split("-", 1)[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(stale, ignore_errors=True)
+    area = Path(tempfile.mkdtemp(prefix=f"{UNZIP_PREFIX}{os.getpid()}-", dir=root))
     atexit.register(shutil.rmtree, area, ignore_errors=True)
     return area
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
 
 
 def _experiment(system: SystemStructure, stop_time: float | None,
@@ -198,7 +225,9 @@ def _experiment(system: SystemStructure, stop_time: float | None,
                          f"osp:FixedStepAlgorithm baseStepSize annotation)")
     if not (math.isfinite(step) and step > 0):
         raise CosimError(f"step size must be a positive number, got {step}")
-    if not (math.isfinite(stop) and stop >= start):
+    if not math.isfinite(stop):
+        raise CosimError(f"stop time must be a finite number, got {stop}")
+    if stop < start:
         raise CosimError(f"stop time {stop} is before the start time {start}")
     n_steps = (stop - start) / step
     if abs(n_steps - round(n_steps)) > TIME_TOLERANCE * max(1.0, n_steps):

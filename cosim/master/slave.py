@@ -64,6 +64,8 @@ class Slave:
 
     def __init__(self, component: Component, fmu_path: Path, log: FmuLog):
         self.name, self.fmu_path, self.log = component.name, fmu_path, log
+        if fmu_path.is_dir():
+            raise CosimError(f"component '{self.name}': {fmu_path} is a folder, expected an FMU file (a zip archive)")
         if not fmu_path.is_file():
             raise CosimError(f"component '{self.name}': FMU file {fmu_path} does not exist")
         try:
