@@ -31,6 +31,7 @@ _RANGES: dict[str, tuple[float | None, float | None]] = {
     "solver.friction_proportional_zone": (1e-5, 1.0),
     "solver.newton_relative_tolerance": (1e-12, 1e-2),
     "solver.rescue_step_size": (1e-6, 1e-3),
+    "solver.coarse_step_factor": (1, 100),
 }
 _POSITIVE = {"vehicle.wheel_radius", "vehicle.wheel_width", "vehicle.wheel_mass", "vehicle.module_mass",
              "vehicle.module_length", "vehicle.module_height", "vehicle.module_width", "vehicle.extension_max"}

@@ -204,17 +204,22 @@ def _size_search_tree(contact: exu.GeneralContact, profile: np.ndarray, reach_up
     contact.SetSearchTreeCellSize([cells_x, 1, 4])
 
 
-def _add_joint_stops(mbs: exu.MainSystem, node: exu.NodeIndex, v: dict) -> None:
-    """Penalty spring-damper stops at both ends of the two prismatic joints and the bend."""
-    ground_coordinate = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=mbs.AddNode(eii.NodePointGround()),
-                                                               coordinate=0))
-    bend_min, bend_max = np.radians(v["bend_min_deg"]), np.radians(v["bend_max_deg"])
-    stops = [  # link, lower and upper limit of the joint coordinate, stiffness, damping
+def joint_stops(v: dict) -> list[tuple[int, float, float, float, float]]:
+    """The stops of the two prismatic joints and the bend: link, lower and upper limit of the
+    joint coordinate, stiffness, damping."""
+    bend_min, bend_max = math.radians(v["bend_min_deg"]), math.radians(v["bend_max_deg"])
+    return [
         (FRONT, 0.0, v["extension_max"], v["stop_stiffness_linear"], v["stop_damping_linear"]),
         (REAR, -v["extension_max"], 0.0, v["stop_stiffness_linear"], v["stop_damping_linear"]),
         (BEND, -bend_max, -bend_min, v["stop_stiffness_angular"], v["stop_damping_angular"]),
     ]
-    for link, lower, upper, stiffness, damping in stops:
+
+
+def _add_joint_stops(mbs: exu.MainSystem, node: exu.NodeIndex, v: dict) -> None:
+    """Penalty spring-damper stops at both ends of the two prismatic joints and the bend."""
+    ground_coordinate = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=mbs.AddNode(eii.NodePointGround()),
+                                                               coordinate=0))
+    for link, lower, upper, stiffness, damping in joint_stops(v):
         joint = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node, coordinate=link))
         state = mbs.AddNode(eii.NodeGenericData(initialCoordinates=[0.0, 0.0, 0.0], numberOfDataCoordinates=3))
         mbs.AddObject(eii.ObjectConnectorCoordinateSpringDamperExt(

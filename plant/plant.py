@@ -23,8 +23,24 @@ STEP_TOLERANCE = 1e-9
 # A module's body contact is computed only while one of its body spheres is closer to the
 # terrain than this plus twice the distance the fastest sphere moves in an exchange step [m].
 BODY_CONTACT_MARGIN = 0.03
+# The coarse integrator step ([solver].coarse_step_factor) is taken only where a 2.5 ms step
+# buys no accuracy (tests/test_plant.py): no wheel nearer than this [m], plus twice its travel in
+# a coarse step, to a terrain edge or corner, or to the ground without touching it;
+COARSE_MARGIN = 0.02
+# every touching wheel slipping by less than this fraction of the friction's proportional zone
+# (in the zone the friction acts as a linear damper, beyond it the wheel spins);
+SLIP_FRACTION = 0.5
+# no wheel torque asking for more than this fraction of the friction force its normal force gives;
+TRACTION_FRACTION = 0.5
+# no drive command changed by more than this fraction of its limit since the last exchange step;
+COMMAND_JUMP = 0.02
+# no joint moving faster than this [m/s or rad/s] within this distance [m or rad], plus twice its
+# travel in a coarse step, of a stop.
+STOP_RATE = 0.01
+STOP_MARGIN = {"linear": 0.005, "angular": 0.02}
 OUTPUT_NAMES = SENSOR_NAMES + GROUND_TRUTH_NAMES  # the order _measure computes them in
 assert len(OUTPUT_NAMES) == len(PLANT_OUTPUTS)
+NORMAL_FORCE_NAMES = [name for name in OUTPUT_NAMES if name.startswith("fn_")]
 WHEEL_SPEEDS = operator.itemgetter(*m.WHEELS)  # from the coordinate velocities
 
 
@@ -106,6 +122,12 @@ class Plant:
                                       np.cos(angles).tolist(), (-np.sin(angles)).tolist()))
         self._rng = np.random.default_rng(sensors["seed"])
         self._step = solver["step_size"]
+        self._coarse_factor = solver["coarse_step_factor"]
+        self._coarse_step = self._coarse_factor * self._step
+        self.coarse_exchange_steps = 0  # exchange steps integrated at the coarse step
+        # (link, lower and upper limit, margin) of each joint stop
+        self._stops = [(link, lower, upper, STOP_MARGIN["angular" if link == m.BEND else "linear"])
+                       for link, lower, upper, _, _ in m.joint_stops(vehicle)]
 
         self._container = exu.SystemContainer()
         self._mbs = self._container.AddSystem()
@@ -118,6 +140,7 @@ class Plant:
         self.rescued_steps = 0  # exchange steps the explicit rescue integrated
         self._body_contact_modules = (False,) * len(m.MODULES)  # whose body spheres are in contact sets
         self._commands = np.zeros(len(COMMAND_NAMES))
+        self._previous_commands = self._commands.copy()
         self._steps_done = 0
         self._closed = False
         self._outputs = self._measure()
@@ -150,6 +173,12 @@ class Plant:
         if self._solver is None:
             self._start_solver(start_time, end_time)
         start_state = self._mbs.systemData.GetSystemState()
+        coarse = (self._coarse_factor > 1 and self._quiet and not self.body_contact_on
+                  and steps % self._coarse_factor == 0 and self._commands_steady())
+        self._previous_commands = self._commands.copy()
+        # SolveSteps starts at this step size (and returns to it after a reduction)
+        self._solver.it.maxStepSize = self._coarse_step if coarse else self._step
+        self.coarse_exchange_steps += coarse
         if not self._solve(self._solver, self._settings, start_time, end_time):
             if not self._implicit:
                 raise PlantError(f"solver diverged between t = {start_time:.4f} s and {end_time:.4f} s")
@@ -199,6 +228,50 @@ class Plant:
                 step_z = (z_ahead + along * rotation_ahead[2][0]) - (z + along * axis_z)
                 step_sq = max(step_sq, step_x * step_x + step_z * step_z)
         return clearances, math.sqrt(step_sq) / eps
+
+    def _commands_steady(self) -> bool:
+        """No drive command jumped since the last exchange step, and no wheel asks for more
+        than a fraction of the traction its normal force gives."""
+        limits = self._model.drive_limits
+        if np.any(np.abs(self._commands - self._previous_commands) > COMMAND_JUMP * limits):
+            return False
+        radius, friction = self._vehicle["wheel_radius"], self._model.terrain["friction"]
+        for torque, name in zip(self._commands[:6].tolist(), NORMAL_FORCE_NAMES):
+            if abs(torque) > TRACTION_FRACTION * friction * self._outputs[name] * radius:
+                return False
+        return True
+
+    def _is_quiet(self, q: list, q_t: list, wheels: list, wheel_velocities: list) -> bool:
+        """Whether the state lets the next exchange step be integrated at the coarse step
+        (see COARSE_MARGIN and below): every wheel clear of the terrain or rolling on one
+        segment away from its ends, with little slip, and no joint moving into its stop."""
+        radius, dt = self._vehicle["wheel_radius"], self._coarse_step
+        speed = max(math.hypot(vx, vz) for vx, vz in wheel_velocities)  # the fastest wheel's
+        reach = radius + COARSE_MARGIN + 2.0 * speed * dt
+        slip_limit = SLIP_FRACTION * self._solver_params["friction_proportional_zone"]
+        pitch_rate = q_t[4]
+        for index, (contact, (vx, vz)) in enumerate(zip(self._profile.smooth_contacts(wheels, reach),
+                                                          wheel_velocities)):
+            if contact is False:
+                return False
+            if contact is None:
+                continue
+            direction_x, direction_z, offset_x, offset_z = contact
+            if math.hypot(offset_x, offset_z) > radius:  # near the ground, not on it: about to land
+                return False
+            # the wheel's rotation rate about +y: the middle module's pitch, the bend (front
+            # wheels), its own joint
+            omega = pitch_rate + q_t[m.WHEELS[index]] + (q_t[m.BEND] if index < 2 else 0.0)
+            # the wheel's material point at the contact: centre velocity + omega x (contact - centre)
+            slip = (vx - omega * offset_z) * direction_x + (vz + omega * offset_x) * direction_z
+            if abs(slip) > slip_limit:
+                return False
+        for link, lower, upper, margin in self._stops:
+            position, rate = q[link], q_t[link]
+            reach = margin + 2.0 * abs(rate) * dt
+            if abs(rate) > STOP_RATE and (position < lower + reach or position > upper - reach):
+                return False
+        return True
 
     def _solve(self, solver, settings: exu.SimulationSettings, start_time: float, end_time: float) -> bool:
         # SolveSteps runs (it.endTime - it.startTime) / step size steps from the current state
@@ -346,6 +419,7 @@ class Plant:
 
         self._body_clearances, self._body_speed = self._body_clearances_and_speed(
             axles, rotations, axles_ahead, rotations_ahead, eps)
+        self._quiet = self._is_quiet(q, q_t, wheels, wheel_velocities)
 
         assert len(values) == len(OUTPUT_NAMES)
         return {name: value + 0.0 for name, value in zip(OUTPUT_NAMES, values)}  # + 0.0: no -0.0

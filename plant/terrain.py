@@ -140,3 +140,31 @@ class Profile:
                 previous_touching, previous_s = touching, s
             forces.append(total)
         return forces
+
+    def smooth_contacts(self, centres: list, reach: float) -> list:
+        """What each circle centre (x, z) has within reach: None for nothing; False for more
+        than one segment, or a segment whose closest point is one of its ends (an edge or a
+        corner); else the one segment's unit direction (x, z) and the offset (x, z) from its
+        closest point to the centre."""
+        xs, segments, count = self._xs, self._segments, len(self._segments)
+        reach_sq = reach * reach
+        result = []
+        for x, z in centres:
+            found = None
+            for index in range(bisect_left(xs, x - reach - SLACK, 1, count) - 1,
+                               bisect_right(xs, x + reach + SLACK, 1, count)):
+                start_x, start_z, extent_x, extent_z, length_sq, _ = segments[index]
+                rel_x, rel_z = x - start_x, z - start_z
+                s = (rel_x * extent_x + rel_z * extent_z) / length_sq
+                clamped = 0.0 if s < 0.0 else 1.0 if s > 1.0 else s
+                offset_x, offset_z = rel_x - clamped * extent_x, rel_z - clamped * extent_z
+                if offset_x * offset_x + offset_z * offset_z >= reach_sq:
+                    continue
+                if found is not None or clamped != s or s in (0.0, 1.0):
+                    found = False
+                    break
+                length = math.sqrt(length_sq)
+                found = (extent_x / length, extent_z / length, offset_x, offset_z)
+            result.append(found)
+        return result
+

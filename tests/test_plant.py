@@ -201,11 +201,18 @@ def test_nothing_in_range_reads_range_max():
     (FORCE_EXT_REAR, "ext_rear", "extension_max", 1.0),
     (FORCE_EXT_REAR, "ext_rear", None, -1.0),
 ])
-def test_extension_stops_hold_when_commanded_beyond_them(flat, command, signal, limit_key, sign):
-    v = flat._params["vehicle"]
+def test_extension_stops_hold_when_commanded_beyond_them(command, signal, limit_key, sign):
+    # ground behind x = 0 too: the rear wheels, above x = 0 at the start, roll back as the rear
+    # module extends, and the terrain's end there would jolt the vehicle
+    plant = Plant(scenario(profile=[[-2.0, 0.0], [10.0, 0.0]]))
+    v = plant._params["vehicle"]
     stop = v[limit_key] if limit_key else 0.0
-    flat.set_inputs({command: sign * 1e6})  # saturates at extension_force_max
-    out = run(flat, 1.0)
+    # the other module is held retracted: free, it drifts off as the wheels roll and strikes
+    # its own stop at an instant that depends on the integration error of the first impact
+    other = FORCE_EXT_REAR if command == FORCE_EXT_FRONT else FORCE_EXT_FRONT
+    plant.set_inputs({command: sign * 1e6, other: -200.0})  # saturates at extension_force_max
+    out = run(plant, 1.0)
+    plant.close()
     penetration = v["extension_force_max"] / v["stop_stiffness_linear"]
     assert out[signal] == pytest.approx(stop + sign * penetration, abs=2e-4)
     assert abs(out[signal + "_rate"]) < 1e-3
@@ -228,25 +235,35 @@ OBSTACLES = {"step": {"type": "step", "x": 1.55, "height": 0.1},
              "ditch": {"type": "ditch", "x": 1.55, "depth": 0.3, "width": 0.3}}
 
 
-def _scripted_run(obstacle, step_size):
-    """Open loop: the rear wheels push the vehicle 0.9 s over the obstacle, then coast."""
-    plant = Plant(scenario(friction=0.7, obstacles=[OBSTACLES[obstacle]], solver={"step_size": step_size}))
-    rear = dict.fromkeys(WHEEL_TORQUES[4:], 25.0)
+# Open-loop drives over each obstacle: the rear wheels push with 25 N m, far beyond their traction
+# (they spin throughout), or all six wheels drive with 6 N m, within it (the vehicle rolls up to
+# the obstacle at the coarse step).
+DRIVES = {"spinning": (0.0, 25.0), "rolling": (6.0, 6.0)}
+
+
+def _scripted_run(obstacle, drive, solver=None):
+    """Open loop: the drive pushes the vehicle 0.7 s towards and over the obstacle, then it
+    coasts for 0.2 s. Returns the trace and how many exchange steps were coarse."""
+    plant = Plant(scenario(friction=0.7, obstacles=[OBSTACLES[obstacle]], solver=solver))
+    front_middle, rear = DRIVES[drive]
+    on = {**dict.fromkeys(WHEEL_TORQUES[:4], front_middle), **dict.fromkeys(WHEEL_TORQUES[4:], rear)}
     trace = []
     for i in range(90):
-        plant.set_inputs(rear if i < 70 else dict.fromkeys(WHEEL_TORQUES, 0.0))
+        plant.set_inputs(on if i < 70 else dict.fromkeys(WHEEL_TORQUES, 0.0))
         plant.advance(DT)
         out = plant.outputs()
         trace.append([*plant.geometry()["wheel_centres"][0], out["x"], out["z"], out["incl_front_pitch"]])
+    coarse = plant.coarse_exchange_steps
     plant.close()
-    return np.array(trace)  # front axle x, z, middle axle x, z, the front module's pitch
+    return np.array(trace), coarse  # front axle x, z, middle axle x, z, the front module's pitch
 
 
+@pytest.mark.parametrize("drive", DRIVES)
 @pytest.mark.parametrize("obstacle", OBSTACLES)
-def test_chosen_step_agrees_with_a_ten_times_finer_step_over_each_obstacle(obstacle):
+def test_chosen_steps_agree_with_a_ten_times_finer_fixed_step_over_each_obstacle(obstacle, drive):
     chosen = Plant(scenario())._params["solver"]["step_size"]
-    coarse = _scripted_run(obstacle, chosen)
-    fine = _scripted_run(obstacle, chosen / 10)
+    coarse, coarse_steps = _scripted_run(obstacle, drive)
+    fine, _ = _scripted_run(obstacle, drive, solver={"step_size": chosen / 10, "coarse_step_factor": 1})
     front_z = coarse[:, 1]
     if obstacle == "step":
         assert front_z[-1] > 0.29  # the front wheels are up on the step
@@ -254,9 +271,13 @@ def test_chosen_step_agrees_with_a_ten_times_finer_step_over_each_obstacle(obsta
         assert front_z[-1] < 0.01  # down on the lower level
     else:
         assert front_z.min() < 0.16 and front_z[-1] > 0.19  # into the ditch and out again
+    if drive == "spinning":
+        assert coarse_steps == 0  # spinning wheels, and the torque jumps at the start and end
+    else:
+        assert coarse_steps >= 30  # the roll up to the obstacle and the coast (of 90)
     # Tolerance: 5 mm in position and 0.01 rad in pitch over the whole run: small against the
     # obstacles and the controller's thresholds (r/4 = 50 mm); an open-loop run amplifies the
-    # integration error at each impact, and a 10 ms step is 10 to 38 mm off here.
+    # integration error at each impact, and a fixed 10 ms step is 10 to 38 mm off here.
     assert np.max(np.abs(coarse[:, :4] - fine[:, :4])) < 0.005
     assert np.max(np.abs(coarse[:, 4] - fine[:, 4])) < 0.01
 
@@ -331,7 +352,10 @@ def test_a_wheel_driven_into_a_step_corner_is_rescued_and_climbs():
     """Driven hard into a 0.1 m step corner, the implicit Newton iteration fails even at the
     smallest step; that exchange step is integrated explicitly and the run goes on smoothly."""
     from plant import model as plant_model  # the tree's built-in wheel speed law drives here
-    plant = Plant(scenario(friction=0.7, obstacles=[{"type": "step", "x": 1.9, "height": 0.1}]))
+    # at the fine step throughout: how the vehicle arrives at the corner decides whether Newton
+    # fails there, and this corner was found for the fine step
+    plant = Plant(scenario(friction=0.7, obstacles=[{"type": "step", "x": 1.9, "height": 0.1}],
+                           solver={"coarse_step_factor": 1}))
     wheels = list(plant_model.WHEELS)
     gains = np.asarray(plant._mbs.GetObjectParameter(plant._model.tree, "jointDControlVector"), dtype=float)
     targets = np.zeros_like(gains)
@@ -372,7 +396,7 @@ from plant.exudyn_build import BUILD
 sys.path.insert(0, "tests")
 from test_plant import _scripted_run
 print(json.dumps({"build": BUILD, "fast_asked": getattr(sys, "exudynFast", None),
-                  "trace": _scripted_run("step", 0.0025).tolist()}))
+                  "trace": _scripted_run("step", "spinning")[0].tolist()}))
 """
 
 

@@ -120,3 +120,18 @@ def test_normal_forces_count_every_overlapped_segment_once(course):
 def test_a_profile_running_backwards_is_refused():
     with pytest.raises(ValueError, match="never decrease"):
         Profile(np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 0.1]]))
+
+
+def test_smooth_contacts_tell_a_plain_segment_from_edges_corners_and_free_air():
+    step = Profile(np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 0.3], [4.0, 0.3]]))
+    reach = 0.22
+    on_flat, near_wall, near_corner, high, on_top = step.smooth_contacts(
+        [(1.0, 0.199), (1.85, 0.199), (2.1, 0.45), (1.0, 0.5), (3.0, 0.45)], reach)
+    assert on_flat == pytest.approx((1.0, 0.0, 0.0, 0.199))  # direction along +x, offset straight up
+    assert near_wall is False  # the floor and the wall are both within reach
+    assert near_corner is False  # the top and the upper end of the wall are both within reach
+    assert high is None
+    assert on_top == pytest.approx((1.0, 0.0, 0.0, 0.15))
+    slope = Profile(np.array([[0.0, 0.0], [4.0, 3.0]]))
+    (along_slope,) = slope.smooth_contacts([(2.0 - 0.6 * 0.2, 1.5 + 0.8 * 0.2)], reach)
+    assert along_slope == pytest.approx((0.8, 0.6, -0.12, 0.16))

@@ -1,0 +1,98 @@
+"""Plant speed (issue 13): the standalone closed loop of this tree side by side with a baseline
+commit, on the standard course (160 s simulated) and a 20 s step climb.
+
+The baseline is the tree of a fixed commit, unpacked with git archive into a temporary
+directory (removed at the end) and run with PYTHONPATH pointing at it; every run is a fresh process that checks which
+source tree it imported. Runs alternate (baseline, new, baseline, new, ...) so that the
+machine's load falls on both alike; the table gives medians of the wall and CPU time of
+run_scenario(..., coupling="standalone", plots=False) alone (no interpreter start), their
+ratio, and the load average before and after.
+
+    .venv/bin/python benchmarks/bench_plant_speed.py [--repeats 3] [--baseline 04e1e17]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+NEW_TREE = Path(__file__).resolve().parents[1]
+CASES = (  # name, scenario file, end time [s] (None: the scenario's own)
+    ("standard course", "scenarios/standard_course.toml", None),
+    ("step climb 0.25 m, 20 s", "scenarios/step_0.25.toml", 20.0),
+)
+# One run in its own process: the tree it must import from, the scenario file, the end time.
+RUNNER = """
+import json, sys, time, tomllib
+from pathlib import Path
+tree, scenario, end_time, out = Path(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4]
+import cosim.run, plant
+for module in (cosim.run, plant):
+    if not Path(module.__file__).resolve().is_relative_to(tree):
+        sys.exit(f"imported {module.__name__} from {module.__file__}, not from {tree}")
+with open(tree / scenario, "rb") as file:
+    data = tomllib.load(file)
+if end_time != "None":
+    data["end_time"] = float(end_time)
+wall, cpu = time.perf_counter(), time.process_time()
+summary = cosim.run.run_scenario(data, coupling="standalone", plots=False, out_dir=out)
+wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+print(json.dumps({"wall": wall, "cpu": cpu, "outcome": summary["outcome"], "sim_time": summary["sim_time"],
+                  "final_x": summary["final_x"], "tree": str(Path(plant.__file__).parents[1])}))
+"""
+
+
+def run_once(tree: Path, scenario: str, end_time: float | None, out: Path) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    done = subprocess.run([sys.executable, "-c", RUNNER, str(tree), scenario, str(end_time), str(out)],
+                          env=env, cwd=tree, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"run in {tree} failed:\n{done.stderr}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--baseline", default="04e1e17", help="commit of the baseline (default: 04e1e17)")
+    args = parser.parse_args()
+
+    with tempfile.TemporaryDirectory(prefix="plant-speed-") as tmp:
+        baseline = Path(tmp) / "baseline"
+        baseline.mkdir()
+        archive = subprocess.run(["git", "-C", str(NEW_TREE), "archive", args.baseline], check=True,
+                                 capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(baseline)], input=archive, check=True)
+        load_before = os.getloadavg()
+        rows = []
+        for name, scenario, end_time in CASES:
+            runs = {"baseline": [], "new": []}
+            for repeat in range(args.repeats):
+                for label, tree in (("baseline", baseline), ("new", NEW_TREE)):
+                    result = run_once(tree, scenario, end_time, Path(tmp) / f"{label}-{repeat}")
+                    runs[label].append(result)
+                    print(f"  {name}: {label} {result['wall']:.2f} s wall, {result['cpu']:.2f} s CPU, "
+                          f"{result['outcome']} at {result['sim_time']:.2f} s, x {result['final_x']:.4f} "
+                          f"({result['tree']}), load {os.getloadavg()[0]:.2f}", flush=True)
+            rows.append((name, runs))
+        load_after = os.getloadavg()
+
+    print(f"\nbaseline {args.baseline} against {NEW_TREE}; medians of {args.repeats} alternating runs each")
+    print(f"{'case':<26} {'baseline wall':>13} {'new wall':>9} {'ratio':>6} {'baseline CPU':>13} {'new CPU':>8} "
+          f"{'ratio':>6}")
+    for name, runs in rows:
+        wall = {label: statistics.median(r["wall"] for r in results) for label, results in runs.items()}
+        cpu = {label: statistics.median(r["cpu"] for r in results) for label, results in runs.items()}
+        print(f"{name:<26} {wall['baseline']:>11.2f} s {wall['new']:>7.2f} s {wall['baseline'] / wall['new']:>6.2f} "
+              f"{cpu['baseline']:>11.2f} s {cpu['new']:>6.2f} s {cpu['baseline'] / cpu['new']:>6.2f}")
+    print("load average (1, 5, 15 min): before " + ", ".join(f"{x:.2f}" for x in load_before)
+          + "; after " + ", ".join(f"{x:.2f}" for x in load_after))
+
+
+if __name__ == "__main__":
+    main()
