@@ -26,7 +26,7 @@ BODY_CONTACT_MARGIN = 0.03
 # The coarse integrator step ([solver].coarse_step_factor) is taken only where a 2.5 ms step
 # buys no accuracy (tests/test_plant.py): no wheel nearer than this [m], plus twice its travel in
 # a coarse step, to a terrain edge or corner, or to the ground without touching it;
-COARSE_MARGIN = 0.02
+COARSE_MARGIN = 0.005
 # every touching wheel slipping by less than this fraction of the friction's proportional zone
 # (in the zone the friction acts as a linear damper, beyond it the wheel spins);
 SLIP_FRACTION = 0.5
@@ -140,7 +140,8 @@ class Plant:
         self.rescued_steps = 0  # exchange steps the explicit rescue integrated
         self._body_contact_modules = (False,) * len(m.MODULES)  # whose body spheres are in contact sets
         self._commands = np.zeros(len(COMMAND_NAMES))
-        self._previous_commands = self._commands.copy()
+        self._previous_commands = self._commands.tolist()
+        self._command_jumps = (COMMAND_JUMP * self._model.drive_limits).tolist()
         self._steps_done = 0
         self._closed = False
         self._outputs = self._measure()
@@ -173,9 +174,10 @@ class Plant:
         if self._solver is None:
             self._start_solver(start_time, end_time)
         start_state = self._mbs.systemData.GetSystemState()
+        commands = self._commands.tolist()
         coarse = (self._coarse_factor > 1 and self._quiet and not self.body_contact_on
-                  and steps % self._coarse_factor == 0 and self._commands_steady())
-        self._previous_commands = self._commands.copy()
+                  and steps % self._coarse_factor == 0 and self._commands_steady(commands))
+        self._previous_commands = commands
         # SolveSteps starts at this step size (and returns to it after a reduction)
         self._solver.it.maxStepSize = self._coarse_step if coarse else self._step
         self.coarse_exchange_steps += coarse
@@ -229,17 +231,16 @@ class Plant:
                 step_sq = max(step_sq, step_x * step_x + step_z * step_z)
         return clearances, math.sqrt(step_sq) / eps
 
-    def _commands_steady(self) -> bool:
+    def _commands_steady(self, commands: list) -> bool:
         """No drive command jumped since the last exchange step, and no wheel asks for more
         than a fraction of the traction its normal force gives."""
-        limits = self._model.drive_limits
-        if np.any(np.abs(self._commands - self._previous_commands) > COMMAND_JUMP * limits):
-            return False
-        radius, friction = self._vehicle["wheel_radius"], self._model.terrain["friction"]
-        for torque, name in zip(self._commands[:6].tolist(), NORMAL_FORCE_NAMES):
-            if abs(torque) > TRACTION_FRACTION * friction * self._outputs[name] * radius:
+        for value, previous, jump in zip(commands, self._previous_commands, self._command_jumps):
+            if abs(value - previous) > jump:
                 return False
-        return True
+        traction = TRACTION_FRACTION * self._model.terrain["friction"] * self._vehicle["wheel_radius"]
+        outputs = self._outputs
+        # the wheel torques lead the commands
+        return all(abs(torque) <= traction * outputs[name] for torque, name in zip(commands, NORMAL_FORCE_NAMES))
 
     def _is_quiet(self, q: list, q_t: list, wheels: list, wheel_velocities: list) -> bool:
         """Whether the state lets the next exchange step be integrated at the coarse step
