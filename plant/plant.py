@@ -175,11 +175,14 @@ class Plant:
             self._start_solver(start_time, end_time)
         start_state = self._mbs.systemData.GetSystemState()
         commands = self._commands.tolist()
-        coarse = (self._coarse_factor > 1 and self._quiet and not self.body_contact_on
+        # the explicit integrators stay at their step: a coarser one is beyond their stability
+        coarse = (self._implicit and self._coarse_factor > 1 and self._quiet and not self.body_contact_on
                   and steps % self._coarse_factor == 0 and self._commands_steady(commands))
         self._previous_commands = commands
-        # SolveSteps starts at this step size (and returns to it after a reduction)
-        self._solver.it.maxStepSize = self._coarse_step if coarse else self._step
+        if self._implicit:  # SolveSteps starts at this step size (and returns to it after a reduction)
+            self._solver.it.maxStepSize = self._coarse_step if coarse else self._step
+            self._solver.newton.relativeTolerance = self._solver_params[
+                "coarse_newton_relative_tolerance" if coarse else "newton_relative_tolerance"]
         self.coarse_exchange_steps += coarse
         if not self._solve(self._solver, self._settings, start_time, end_time):
             if not self._implicit:
