@@ -23,6 +23,11 @@ STEP_TOLERANCE = 1e-9
 # A module's body contact is computed only while one of its body spheres is closer to the
 # terrain than this plus twice the distance the fastest sphere moves in an exchange step [m].
 BODY_CONTACT_MARGIN = 0.03
+# A module's clearance is found exactly only where a cheap lower bound (its lowest body sphere
+# above the highest terrain within this window [m] along x) is under BODY_CLEARANCE_BOUND [m],
+# which is above any gate distance up to body speeds of 3.5 m/s at 10 ms exchange steps.
+BODY_CLEARANCE_WINDOW = 0.2
+BODY_CLEARANCE_BOUND = 0.1
 # The coarse integrator step ([solver].coarse_step_factor) is taken only where a 2.5 ms step
 # buys no accuracy (tests/test_plant.py): no wheel nearer than this [m], plus twice its travel in
 # a coarse step, to a terrain edge or corner, or to the ground without touching it;
@@ -218,15 +223,21 @@ class Plant:
     def _body_clearances_and_speed(self, axles: list, rotations: list, axles_ahead: list, rotations_ahead: list,
                                    eps: float) -> tuple[list, float]:
         """Each module's clearance (its body spheres' nearest distance to the terrain, less
-        their radius) and the speed of the fastest body sphere, from the frames now and eps
-        along the velocity."""
+        their radius; a lower bound where that is at least BODY_CLEARANCE_BOUND) and the speed
+        of the fastest body sphere, from the frames now and eps along the velocity."""
         spheres, radius = self._body_spheres, self._model.body_radius
         clearances, step_sq = [], 0.0
         for (x, _, z), rotation, (x_ahead, _, z_ahead), rotation_ahead in zip(axles, rotations, axles_ahead,
                                                                             rotations_ahead):
             axis_x, axis_z = rotation[0][0], rotation[2][0]
-            clearances.append(self._profile.distance([(x + along * axis_x, z + along * axis_z)
-                                                      for along in spheres]) - radius)
+            # a lower bound first: terrain within BODY_CLEARANCE_WINDOW along x of the spheres is
+            # no higher than max_height, terrain beyond is at least the window away
+            reach_x, reach_z = abs(spheres[-1] * axis_x), abs(spheres[-1] * axis_z)
+            lowest = z - reach_z - self._profile.max_height(x - reach_x - BODY_CLEARANCE_WINDOW,
+                                                             x + reach_x + BODY_CLEARANCE_WINDOW)
+            bound = min(BODY_CLEARANCE_WINDOW, lowest) - radius
+            clearances.append(bound if bound >= BODY_CLEARANCE_BOUND else self._profile.distance(
+                [(x + along * axis_x, z + along * axis_z) for along in spheres]) - radius)
             # a module's point velocities are affine along its axis: an end sphere is its fastest
             for along in (spheres[0], spheres[-1]):
                 step_x = (x_ahead + along * rotation_ahead[0][0]) - (x + along * axis_x)

@@ -141,6 +141,19 @@ class Profile:
             forces.append(total)
         return forces
 
+    def max_height(self, low: float, high: float) -> float:
+        """The highest point of the profile between x = low and x = high (-inf where the
+        profile does not reach)."""
+        xs, segments = self._xs, self._segments
+        highest = -math.inf
+        for x in (low, high):  # the profile's height at both ends of the span
+            start_x, start_z, extent_x, extent_z, _, end_x = segments[self._first_ending_after(x)]
+            if start_x <= x <= end_x and extent_x > 0.0:
+                highest = max(highest, start_z + (x - start_x) / extent_x * extent_z)
+        for index in range(bisect_left(xs, low), bisect_right(xs, high)):  # and its vertices within
+            highest = max(highest, self.points[index, 1])
+        return float(highest)
+
     def smooth_contacts(self, centres: list, reach: float) -> list:
         """What each circle centre (x, z) has within reach: None for nothing; False for more
         than one segment, or a segment whose closest point is one of its ends (an edge or a

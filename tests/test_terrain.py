@@ -135,3 +135,16 @@ def test_smooth_contacts_tell_a_plain_segment_from_edges_corners_and_free_air():
     slope = Profile(np.array([[0.0, 0.0], [4.0, 3.0]]))
     (along_slope,) = slope.smooth_contacts([(2.0 - 0.6 * 0.2, 1.5 + 0.8 * 0.2)], reach)
     assert along_slope == pytest.approx((0.8, 0.6, -0.12, 0.16))
+
+
+def test_max_height_is_the_highest_point_over_the_span(course):
+    points, profile = course
+    rng = np.random.default_rng(3)
+    xs = np.linspace(points[0, 0], points[-1, 0], 200001)
+    heights = np.interp(xs, points[:, 0], points[:, 1])  # a wall's upper end: its vertex, below
+    for low in rng.uniform(points[0, 0] - 1.0, points[-1, 0], 50):
+        high = low + rng.uniform(0.0, 2.0)
+        inside = (xs >= low) & (xs <= high)
+        vertices = points[(points[:, 0] >= low) & (points[:, 0] <= high), 1]
+        expected = max([*heights[inside], *vertices], default=-math.inf)
+        assert profile.max_height(low, high) == pytest.approx(expected, abs=1e-4)
