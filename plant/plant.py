@@ -45,7 +45,6 @@ STOP_RATE = 0.01
 STOP_MARGIN = {"linear": 0.005, "angular": 0.02}
 OUTPUT_NAMES = SENSOR_NAMES + GROUND_TRUTH_NAMES  # the order _measure computes them in
 assert len(OUTPUT_NAMES) == len(PLANT_OUTPUTS)
-NORMAL_FORCE_NAMES = [name for name in OUTPUT_NAMES if name.startswith("fn_")]
 WHEEL_SPEEDS = operator.itemgetter(*m.WHEELS)  # from the coordinate velocities
 
 
@@ -252,9 +251,8 @@ class Plant:
             if abs(value - previous) > jump:
                 return False
         traction = TRACTION_FRACTION * self._model.terrain["friction"] * self._vehicle["wheel_radius"]
-        outputs = self._outputs
         # the wheel torques lead the commands
-        return all(abs(torque) <= traction * outputs[name] for torque, name in zip(commands, NORMAL_FORCE_NAMES))
+        return all(abs(torque) <= traction * load for torque, load in zip(commands, self._wheel_loads))
 
     def _is_quiet(self, q: list, q_t: list, wheels: list, wheel_velocities: list) -> bool:
         """Whether the state lets the next exchange step be integrated at the coarse step
@@ -274,8 +272,8 @@ class Plant:
             direction_x, direction_z, offset_x, offset_z = contact
             if math.hypot(offset_x, offset_z) > radius:  # near the ground, not on it: about to land
                 return False
-            # the wheel's rotation rate about +y: the middle module's pitch, the bend (front
-            # wheels), its own joint
+            # the wheel's rotation rate about +y (the motion is in the vertical plane): the
+            # middle module's pitch, the bend (front wheels), its own joint
             omega = pitch_rate + q_t[m.WHEELS[index]] + (q_t[m.BEND] if index < 2 else 0.0)
             # the wheel's material point at the contact: centre velocity + omega x (contact - centre)
             slip = (vx - omega * offset_z) * direction_x + (vz + omega * offset_x) * direction_z
@@ -429,8 +427,9 @@ class Plant:
         wheels = self._kinematics.wheel_centres(axles, rotations)
         wheel_velocities = [((x_ahead - x) / eps, (z_ahead - z) / eps) for (x, z), (x_ahead, z_ahead)
                             in zip(wheels, self._kinematics.wheel_centres(axles_ahead, rotations_ahead))]
-        values += self._profile.normal_forces(wheels, wheel_velocities, self._vehicle["wheel_radius"],
-                                              self._model.contact_stiffness, self._model.contact_damping)
+        self._wheel_loads = self._profile.normal_forces(wheels, wheel_velocities, self._vehicle["wheel_radius"],
+                                                        self._model.contact_stiffness, self._model.contact_damping)
+        values += self._wheel_loads
 
         self._body_clearances, self._body_speed = self._body_clearances_and_speed(
             axles, rotations, axles_ahead, rotations_ahead, eps)
