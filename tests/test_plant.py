@@ -289,6 +289,9 @@ def test_impossible_step_settings_raise_a_clear_error():
     with pytest.raises(ConfigError, match="step_size"):
         plant.advance(0.002)  # shorter than one integrator step
     plant.close()
+    for factor in (0, 2.5):  # the coarse step is a whole number (>= 1) of integrator steps
+        with pytest.raises(ConfigError, match="coarse_step_factor"):
+            scenario(solver={"coarse_step_factor": factor})
 
 
 def test_module_bodies_touch_the_terrain():
