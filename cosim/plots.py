@@ -13,28 +13,9 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Circle, Polygon  # noqa: E402
 
 from interface.signals import MODES, mode_name  # noqa: E402
+from interface.vehicle import side_view  # noqa: E402
 
 MODE_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:red")
-
-
-def side_view(vehicle: Mapping[str, Any], x: float, z: float, pitch: float, bend: float,
-              ext_front: float, ext_rear: float) -> dict[str, np.ndarray]:
-    """Axle centres and module outlines in the x-z plane from the middle axle pose and the joints."""
-    spacing = vehicle["axle_spacing"]
-    middle = np.array([x, z])
-    rear_dir = -np.array([np.cos(pitch), np.sin(pitch)])
-    front_dir = np.array([np.cos(pitch + bend), np.sin(pitch + bend)])
-    rear = middle + (spacing + ext_rear) * rear_dir
-    front = middle + (spacing + ext_front) * front_dir
-    half_h = vehicle["module_height"] / 2
-
-    def bar(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        d = (b - a) / max(np.linalg.norm(b - a), 1e-9)
-        n = np.array([-d[1], d[0]]) * half_h
-        return np.array([a + n, b + n, b - n, a - n])
-
-    return {"axles": np.array([front, middle, rear]),
-            "modules": [bar(middle, front), bar(rear, middle)]}
 
 
 def filmstrip(path: str | Path, traj: np.ndarray, profile: np.ndarray, vehicle: Mapping[str, Any],

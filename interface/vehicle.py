@@ -5,6 +5,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .config import ConfigError, check_range, load_toml, merge_overrides
 from .resources import DEFAULT_VEHICLE
 
@@ -42,6 +44,28 @@ _POSITIVE = {"vehicle.wheel_radius", "vehicle.wheel_width", "vehicle.wheel_mass"
 def vehicle_mass(vehicle: Mapping[str, Any]) -> float:
     """The whole vehicle [kg]: three modules and six wheels."""
     return 3 * vehicle["module_mass"] + 6 * vehicle["wheel_mass"]
+
+
+def side_view(vehicle: Mapping[str, Any], x: float, z: float, pitch: float, bend: float,
+              ext_front: float, ext_rear: float) -> dict[str, np.ndarray]:
+    """Axle centres (front, middle, rear) and the outlines of the front and rear modules in the
+    x-z plane, from the middle axle's pose and the joints: what the pictures of a run draw, from
+    its signals alone."""
+    spacing = vehicle["axle_spacing"]
+    middle = np.array([x, z])
+    rear_dir = -np.array([np.cos(pitch), np.sin(pitch)])
+    front_dir = np.array([np.cos(pitch + bend), np.sin(pitch + bend)])
+    rear = middle + (spacing + ext_rear) * rear_dir
+    front = middle + (spacing + ext_front) * front_dir
+    half_h = vehicle["module_height"] / 2
+
+    def bar(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        d = (b - a) / max(np.linalg.norm(b - a), 1e-9)
+        n = np.array([-d[1], d[0]]) * half_h
+        return np.array([a + n, b + n, b - n, a - n])
+
+    return {"axles": np.array([front, middle, rear]),
+            "modules": [bar(middle, front), bar(rear, middle)]}
 
 
 def load_vehicle(path: str | Path = DEFAULT_VEHICLE, overrides: Mapping[str, Any] | None = None,

@@ -24,7 +24,7 @@ from .terrain import HALF_WIDTH, Profile, contact_mesh
 MIDDLE, BEND, FRONT, REAR = 5, 6, 7, 8
 WHEELS = (9, 10, 11, 12, 13, 14)
 WHEEL_PARENTS = (FRONT, FRONT, MIDDLE, MIDDLE, REAR, REAR)
-MODULES = (FRONT, MIDDLE, REAR)            # the order of geometry()["modules"]
+MODULES = (FRONT, MIDDLE, REAR)
 N_LINKS = 15
 # Drives in the order of interface.signals.COMMANDS: six wheels, front and rear extension,
 # bend; the sign turns the signal convention into the joint coordinate's.

@@ -333,16 +333,6 @@ class Plant:
     def outputs(self) -> dict[str, float]:
         return dict(self._outputs)
 
-    def geometry(self) -> dict:
-        axles, rotations, wheels = self._kinematics.poses(self._coordinates())
-        half_length = self._vehicle["module_length"] / 2.0
-        half_height = self._vehicle["module_height"] / 2.0
-        corners = np.array([[-half_length, 0, -half_height], [half_length, 0, -half_height],
-                            [half_length, 0, half_height], [-half_length, 0, half_height]])
-        modules = [(axle + corners @ rot.T)[:, [0, 2]] for axle, rot in zip(axles, rotations)]
-        return {"wheel_centres": wheels, "wheel_radius": self._vehicle["wheel_radius"],
-                "modules": modules, "profile": self._profile_points.copy()}
-
     def close(self) -> None:
         if self._closed:
             return

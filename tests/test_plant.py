@@ -15,7 +15,7 @@ import pytest
 from interface.config import REPO_ROOT, ConfigError
 from interface.scenario import scenario_from_dict
 from interface.signals import COMMAND_NAMES, PLANT_OUTPUTS
-from interface.vehicle import vehicle_mass
+from interface.vehicle import side_view, vehicle_mass
 from plant import Plant
 
 DT = 0.01
@@ -61,12 +61,11 @@ def test_outputs_every_signal_and_rejects_unknown_inputs(flat):
         flat.set_inputs({"wheel_torque_7": 1.0})
     with pytest.raises(ValueError):
         flat.set_inputs({WHEEL_TORQUES[0]: float("nan")})
-    geometry = flat.geometry()
-    assert geometry["wheel_centres"].shape == (6, 2)
-    assert [m.shape for m in geometry["modules"]] == [(4, 2)] * 3
-    # rear axle above x = 0, axles spaced as the parameters say, modules front to rear
-    np.testing.assert_allclose(geometry["wheel_centres"][:, 0], [1.2, 1.2, 0.6, 0.6, 0.0, 0.0], atol=1e-9)
-    assert geometry["modules"][0][:, 0].mean() > geometry["modules"][2][:, 0].mean()
+    view = drawn(flat)
+    assert view["axles"].shape == (3, 2) and [m.shape for m in view["modules"]] == [(4, 2)] * 2
+    # rear axle above x = 0, axles spaced as the parameters say, front to rear
+    np.testing.assert_allclose(view["axles"][:, 0], [1.2, 0.6, 0.0], atol=1e-9)
+    assert out["x_front"] == pytest.approx(1.2, abs=1e-9) and out["x_rear"] == pytest.approx(0.0, abs=1e-9)
 
 
 def test_rest_on_flat_ground_carries_the_weight_without_sinking_or_drifting(flat):
@@ -152,13 +151,19 @@ def test_constant_wheel_torque_accelerates_as_newtons_law_predicts(flat):
     assert travelled == pytest.approx(0.5 * (speeds_first + speeds_second) * r * 1.0, rel=0.02)
 
 
+def drawn(plant):
+    """The vehicle as the pictures of a run draw it, from the plant's outputs alone."""
+    out = plant.outputs()
+    return side_view(plant._params["vehicle"], out["x"], out["z"], out["pitch"], out["bend_angle"],
+                     out["ext_front"], out["ext_rear"])
+
+
 def _beam_origin_and_angle(plant, module, mount, angle_deg):
-    """Emission point and beam direction angle (x-z plane) from the drawn geometry."""
-    centres = plant.geometry()["wheel_centres"]
-    axle = centres[2 * module]
-    outline = plant.geometry()["modules"][module]
-    axis = outline[1] - outline[0]
-    pitch = math.atan2(axis[1], axis[0])
+    """Emission point and beam direction angle (x-z plane) from the drawn geometry (module 0 the
+    front, 2 the rear)."""
+    out = plant.outputs()
+    axle = drawn(plant)["axles"][module]
+    pitch = out["pitch"] + (out["bend_angle"] if module == 0 else 0.0)
     origin = axle + mount * np.array([math.cos(pitch), math.sin(pitch)])
     return origin, pitch - math.radians(angle_deg)
 
@@ -249,7 +254,7 @@ def _scripted_run(obstacle, drive, solver=None):
         plant.set_inputs(on if i < 70 else dict.fromkeys(WHEEL_TORQUES, 0.0))
         plant.advance(DT)
         out = plant.outputs()
-        trace.append([*plant.geometry()["wheel_centres"][0], out["x"], out["z"], out["incl_front_pitch"]])
+        trace.append([*drawn(plant)["axles"][0], out["x"], out["z"], out["incl_front_pitch"]])
     coarse = plant.coarse_exchange_steps
     plant.close()
     return np.array(trace), coarse  # front axle x, z, middle axle x, z, the front module's pitch
@@ -363,7 +368,7 @@ def test_a_wheel_driven_into_a_step_corner_is_rescued_and_climbs():
     plant._mbs.SetObjectParameter(plant._model.tree, "jointDControlVector", gains)
     plant._mbs.SetObjectParameter(plant._model.tree, "jointVelocityOffsetVector", targets)
     xs = [run(plant, DT)["x"] for _ in range(350)]
-    front = plant.geometry()["wheel_centres"][0]
+    front = drawn(plant)["axles"][0]
     rescued = plant.rescued_steps
     plant.close()
     assert rescued >= 1  # if Newton stops failing here, this test needs a harder corner
@@ -379,14 +384,14 @@ def test_kinematics_of_the_outputs_match_exudyns_own(flat):
     assert out["bend_angle"] > 0.3 and out["ext_front"] > 0.05 and out["ext_rear"] > 0.05
     wheel_contact = flat._model.contacts[0]
     exudyn_centres = np.array([wheel_contact.GetSphereMarkerBased(i)["position"] for i in flat._model.wheel_spheres])
-    np.testing.assert_allclose(flat.geometry()["wheel_centres"], exudyn_centres[:, [0, 2]], atol=1e-6)
-    # the drawn front module outline lies along the front axle's direction from the middle axle
-    centres = flat.geometry()["wheel_centres"]
-    axis = flat.geometry()["modules"][0][1] - flat.geometry()["modules"][0][0]
-    arm = centres[0] - centres[2]
+    # the drawing of a run, from its signals alone, puts the axles where Exudyn has the wheels
+    view = drawn(flat)
+    np.testing.assert_allclose(np.repeat(view["axles"], 2, axis=0), exudyn_centres[:, [0, 2]], atol=1e-6)
+    # and the front module's outline along the front axle's direction from the middle axle
+    axis = view["modules"][0][1] - view["modules"][0][0]
+    arm = view["axles"][0] - view["axles"][1]
     assert abs(axis[0] * arm[1] - axis[1] * arm[0]) < 1e-9
     assert np.hypot(*arm) == pytest.approx(0.6 + out["ext_front"], abs=1e-9)
-    assert centres[2, 0] - centres[4, 0] == pytest.approx((0.6 + out["ext_rear"]) * math.cos(out["pitch"]), abs=1e-9)
 
 
 _BUILD_RUN = """
