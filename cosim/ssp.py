@@ -24,6 +24,11 @@ OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 # (an xmlns attribute on osp:Algorithm would read to libcosim as an unknown algorithm).
 NSMAP = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS, "osp": OSP_NS}
 FMU_MIME_TYPE = "application/x-fmu-sharedlibrary"
+# The name of every component's parameter set: one name for the whole system, as in Ecos's own SSP
+# examples, because Ecos applies bindings only when the run names a set, and then only the sets of
+# that name (EcosSimulation.init(parameter_set=PARAMETER_SET)); libcosim, FMPy and cosim.master
+# apply every binding whatever its name.
+PARAMETER_SET = "initialValues"
 DEFAULT_STEP_SIZE = 0.01
 SIGNAL_TYPES = ("Real", "Integer", "Boolean")
 
@@ -78,7 +83,7 @@ def write_ssp(ssp_dir: str | Path, components: Sequence[ComponentSpec],
                 _ssc(signal.type, connector)
         if spec.parameters:
             ssv = f"resources/{spec.name}.ssv"
-            _write_parameter_set(ssp_dir / ssv, spec.name, spec.parameters)
+            _write_parameter_set(ssp_dir / ssv, spec.parameters)
             bindings = _ssd("ParameterBindings", component)
             _ssd("ParameterBinding", bindings, source=ssv)
     if connections:
@@ -112,8 +117,8 @@ def connect_by_name(components: Sequence[ComponentSpec]) -> list[tuple[str, str,
     return connections
 
 
-def _write_parameter_set(path: Path, name: str, parameters: Mapping[str, Any]) -> None:
-    root = etree.Element(f"{{{SSV_NS}}}ParameterSet", nsmap={"ssv": SSV_NS}, version="1.0", name=name)
+def _write_parameter_set(path: Path, parameters: Mapping[str, Any]) -> None:
+    root = etree.Element(f"{{{SSV_NS}}}ParameterSet", nsmap={"ssv": SSV_NS}, version="1.0", name=PARAMETER_SET)
     holder = etree.SubElement(root, f"{{{SSV_NS}}}Parameters")
     for key, value in parameters.items():
         parameter = etree.SubElement(holder, f"{{{SSV_NS}}}Parameter", name=key)
