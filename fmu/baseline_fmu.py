@@ -1,8 +1,8 @@
 """The baseline controller (controller.baseline.BaselineController) behind the same FMU interface
 as the situational one: a drop-in replacement for the controller component."""
 from controller.baseline import BaselineController as BaselineLogic
-from fmu_ports import hold_namespace
-from controller_fmu import Controller
+from fmu.controller_fmu import Controller
+from fmu.fmu_ports import hold_namespace
 
 hold_namespace(globals())  # see fmu_ports
 

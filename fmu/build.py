@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import io
 import os
+import shutil
 import tempfile
 import zipfile
 from collections.abc import Iterable
@@ -29,13 +30,17 @@ DIGEST_SUFFIX = ".sources"
 # packages are installed. Every FMU carries all of them: FMUs in one process share the first copy
 # of a package that any of them imported, and interface.config finds the data files (vehicles/,
 # controllers/) beside that copy, whichever FMU it came from.
-PROJECT_FILES = ("fmu/fmu_ports.py", "interface", "plant", "controller", "controllers", "vehicles")
-# name of the FMU -> (wrapper script, other scripts it imports)
-PROJECT_FMUS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "Plant": ("plant_fmu.py", ()),
-    "PlantFine": ("plant_fine_fmu.py", ("fmu/plant_fmu.py",)),
-    "Controller": ("controller_fmu.py", ()),
-    "BaselineController": ("baseline_fmu.py", ("fmu/controller_fmu.py",)),
+PROJECT_FILES = ("interface", "plant", "controller", "controllers", "vehicles")
+# The `fmu` package as every FMU built here carries it (build_fmu adds it): the slave scripts,
+# which import each other and fmu.fmu_ports as package modules, without the build tooling.
+FMU_PACKAGE_FILES = ("__init__.py", "fmu_ports.py", "plant_fmu.py", "plant_fine_fmu.py", "controller_fmu.py",
+                     "baseline_fmu.py")
+# name of the FMU -> its slave script in fmu/
+PROJECT_FMUS: dict[str, str] = {
+    "Plant": "plant_fmu.py",
+    "PlantFine": "plant_fine_fmu.py",
+    "Controller": "controller_fmu.py",
+    "BaselineController": "baseline_fmu.py",
 }
 
 
@@ -50,22 +55,22 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT_DIR, names: Iterable[str] | Non
     for name in names or PROJECT_FMUS:
         if name not in PROJECT_FMUS:
             raise FmuBuildError(f"unknown FMU {name!r} (known: {', '.join(PROJECT_FMUS)})")
-        script, scripts = PROJECT_FMUS[name]
-        built[name] = build_fmu(FMU_SOURCES / script, out_dir / f"{name}.fmu",
-                                [REPO_ROOT / p for p in PROJECT_FILES + scripts])
+        built[name] = build_fmu(FMU_SOURCES / PROJECT_FMUS[name], out_dir / f"{name}.fmu",
+                                [REPO_ROOT / p for p in PROJECT_FILES])
     return built
 
 
 def build_fmu(script: str | Path, fmu_path: str | Path, project_files: Iterable[str | Path] = (),
               reuse: bool = True) -> Path:
-    """Build the pythonfmu `script` (with `project_files`: files or package folders) into
-    `fmu_path`, unless an FMU built from identical sources is already there."""
+    """Build the pythonfmu `script` (with the `fmu` package and `project_files`: files or package
+    folders) into `fmu_path`, unless an FMU built from identical sources is already there."""
     script, fmu_path = Path(script), Path(fmu_path)
+    package = [FMU_SOURCES / name for name in FMU_PACKAGE_FILES]
     project_files = [Path(p) for p in project_files]
-    for path in [script, *project_files]:
+    for path in [script, *package, *project_files]:
         if not path.exists():
             raise FmuBuildError(f"{script.name}: source {path} does not exist")
-    digest = sources_digest([script, *project_files])
+    digest = sources_digest([script, *package, *project_files])
     digest_file = fmu_path.with_name(fmu_path.name + DIGEST_SUFFIX)
     if reuse and fmu_path.is_file() and digest_file.is_file() and digest_file.read_text() == digest:
         return fmu_path
@@ -73,8 +78,12 @@ def build_fmu(script: str | Path, fmu_path: str | Path, project_files: Iterable[
     # Build beside the target and rename, so that a concurrent reader never sees half an FMU.
     with tempfile.TemporaryDirectory(dir=fmu_path.parent, prefix=".build-") as tmp:
         staged = Path(tmp) / fmu_path.name
+        package_copy = Path(tmp) / FMU_SOURCES.name  # bundled as resources/fmu/
+        package_copy.mkdir()
+        for path in package:
+            shutil.copy2(path, package_copy)
         try:
-            FmuBuilder.build_FMU(script, dest=staged, project_files=project_files)
+            FmuBuilder.build_FMU(script, dest=staged, project_files=[package_copy, *project_files])
         except Exception as error:  # pythonfmu reports import and class errors in many forms
             raise FmuBuildError(f"{script.name}: pythonfmu could not build it: {error}") from error
         add_initial_unknowns(staged)

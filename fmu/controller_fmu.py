@@ -9,8 +9,8 @@ returns over the next step. Parameters: the scenario (TOML text of a scenario fi
 from pythonfmu import Fmi2Causality
 
 from controller import Controller as SituationalController, load_settings
-from fmu_ports import (BUNDLED_VEHICLE, SignalSlave, bundled_or_given, hold_namespace, register_parameter,
-                        register_signals, store)
+from fmu.fmu_ports import (BUNDLED_VEHICLE, SignalSlave, bundled_or_given, hold_namespace, register_parameter,
+                           register_signals, store)
 from interface.config import parse_toml
 from interface.scenario import scenario_from_dict
 from interface.signals import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS

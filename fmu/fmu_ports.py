@@ -1,7 +1,8 @@
 """What the project's FMU wrappers share: FMI variables made from interface signals, with their
 values held in dicts that the wrapped plant or controller reads and fills.
 
-Bundled at the top of every project FMU's resources (hence the distinct module name).
+Every FMU built by fmu.build carries the `fmu` package in its resources; its slave scripts import
+this module as fmu.fmu_ports.
 """
 import atexit
 import ctypes

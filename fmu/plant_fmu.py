@@ -7,8 +7,8 @@ vehicle), and solver settings that override the files' [solver] table when set.
 """
 from pythonfmu import Fmi2Causality, Real
 
-from fmu_ports import (BUNDLED_VEHICLE, SignalSlave, bundled_or_given, hold_namespace, register_parameter,
-                        register_signals, store)
+from fmu.fmu_ports import (BUNDLED_VEHICLE, SignalSlave, bundled_or_given, hold_namespace, register_parameter,
+                           register_signals, store)
 from interface.config import parse_toml
 from interface.scenario import scenario_from_dict
 from interface.signals import PLANT_INPUTS, PLANT_OUTPUTS

@@ -19,11 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-if __name__ == "__main__":  # run as a script: the project from this checkout, as in the tests
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from cosim.master import read_ssp  # noqa: E402
-from cosim.ssp import PARAMETER_SET  # noqa: E402
+from cosim.master import read_ssp
+from cosim.ssp import PARAMETER_SET
 
 TBB = Path(sys.prefix) / "lib" / "libtbb.so.12"
 

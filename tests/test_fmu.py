@@ -19,7 +19,7 @@ from cosim.master import simulate_ssp
 from cosim.trajectory import read_trajectory
 from fmu.build import PROJECT_FMUS, build_fmu, build_fmus
 from fmu.project_ssp import write_project_ssp
-from fmus.catalog import PORTS, SOURCES, build_test_fmus
+from fmus.catalog import SOURCES
 from interface.config import REPO_ROOT
 from interface.signals import (COMMANDS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS,
                                SENSORS)
@@ -52,21 +52,20 @@ def project_fmus(request):
 
 
 def test_raw_pythonfmu_output_fails_validation_and_ours_passes(tmp_path):
-    build_test_fmus(tmp_path)  # puts fmu_ports where the builder can import it
-    raw = FmuBuilder.build_FMU(SOURCES / "integrator.py", dest=tmp_path / "raw.fmu", project_files=[PORTS])
+    raw = FmuBuilder.build_FMU(SOURCES / "integrator.py", dest=tmp_path / "raw.fmu")
     assert any("InitialUnknowns" in problem for problem in validate_fmu(str(raw)))
-    ours = build_fmu(SOURCES / "integrator.py", tmp_path / "ours.fmu", [PORTS])
+    ours = build_fmu(SOURCES / "integrator.py", tmp_path / "ours.fmu")
     assert validate_fmu(str(ours)) == []
 
 
 def test_a_build_is_reused_until_a_source_changes(tmp_path):
     script = tmp_path / "integrator.py"
     shutil.copy(SOURCES / "integrator.py", script)
-    fmu_path = build_fmu(script, tmp_path / "out" / "Integrator.fmu", [PORTS])
+    fmu_path = build_fmu(script, tmp_path / "out" / "Integrator.fmu")
     built = fmu_path.stat().st_mtime_ns
-    assert build_fmu(script, fmu_path, [PORTS]).stat().st_mtime_ns == built
+    assert build_fmu(script, fmu_path).stat().st_mtime_ns == built
     script.write_text(script.read_text().replace('description = "', 'description = "changed: '))
-    assert build_fmu(script, fmu_path, [PORTS]).stat().st_mtime_ns != built
+    assert build_fmu(script, fmu_path).stat().st_mtime_ns != built
     assert "changed: " in zipfile.ZipFile(fmu_path).read("modelDescription.xml").decode()
 
 
@@ -82,7 +81,8 @@ def test_project_fmus_validate_and_expose_exactly_the_signal_interface(project_f
     assert {v.name for v in variables if v.causality == "parameter"} == PARAMETERS[name]
     # the project packages travel inside, so the FMU runs away from this repository
     files = zipfile.ZipFile(path).namelist()
-    assert "resources/interface/signals.py" in files and "resources/vehicles/reference.toml" in files
+    assert {"resources/interface/signals.py", "resources/vehicles/reference.toml", "resources/fmu/__init__.py",
+            "resources/fmu/fmu_ports.py", f"resources/fmu/{PROJECT_FMUS[name]}"} <= set(files)
 
 
 def test_plant_fmu_runs_alone_in_fmpy_and_stands_on_its_wheels(project_fmus):
@@ -168,15 +168,16 @@ HIDE_REPOSITORY_AND_RUN = """
 import sys
 sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
 sys.path[:] = [p for p in sys.path if not p.startswith(sys.argv[1]) or "site-packages" in p]
-try:
-    import interface
-    raise SystemExit("the repository is still importable")
-except ImportError:
-    pass
+for package in ("interface", "fmu"):
+    try:
+        __import__(package)
+        raise SystemExit(f"the repository's {package} is still importable")
+    except ImportError:
+        pass
 import fmpy
 result = fmpy.simulate_fmu(sys.argv[2], stop_time=0.1, step_size=0.01, output_interval=0.01,
                            start_values={"scenario": open(sys.argv[3]).read()}, output=[sys.argv[4]])
-print(result[-1][sys.argv[4]], sys.modules["interface"].__file__)
+print(result[-1][sys.argv[4]], sys.modules["interface"].__file__, sys.modules["fmu.fmu_ports"].__file__)
 """
 
 
@@ -186,9 +187,10 @@ def test_fmus_run_where_the_repository_cannot_be_imported(project_fmus, tmp_path
     result = subprocess.run([sys.executable, "-c", HIDE_REPOSITORY_AND_RUN, str(REPO_ROOT), str(project_fmus[name]),
                              str(FLAT), output], capture_output=True, text=True, cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
-    value, interface_file = result.stdout.split()
+    value, *files = result.stdout.split()
     assert np.isfinite(float(value))
-    assert "/resources/interface/" in interface_file and not interface_file.startswith(str(REPO_ROOT))
+    for file, bundled in zip(files, ("/resources/interface/", "/resources/fmu/")):
+        assert bundled in file and not file.startswith(str(REPO_ROOT))
 
 
 REPEATED_INSTANCES = """
@@ -233,7 +235,7 @@ import sys
 import fmpy
 result = fmpy.simulate_fmu(sys.argv[1], stop_time=1.0, step_size=0.01, output_interval=0.01,
                            start_values={"scenario": open(sys.argv[2]).read()})
-import fmu_ports  # the copy the FMU imported
+from fmu import fmu_ports  # the copy the FMU imported
 print(len(result), len(fmu_ports.loaded_fmu_libraries()))
 """
 
@@ -275,14 +277,10 @@ def test_no_fmu_library_touches_freed_memory_at_exit(project_fmus, tmp_path):
     assert [r for r in reports if r.startswith("Invalid") and "/binaries/linux64/" in r] == []
 
 
-def test_the_kept_accessors_give_what_pythonfmu_gives_and_keep_its_type_check(monkeypatch, request):
-    monkeypatch.syspath_prepend(str(REPO_ROOT / "fmu"))
-    imported_here = [module for module in ("controller_fmu", "fmu_ports") if module not in sys.modules]
-    # FMUs loaded later in the session import their own bundled copies
-    request.addfinalizer(lambda: [sys.modules.pop(module, None) for module in imported_here])
+def test_the_kept_accessors_give_what_pythonfmu_gives_and_keep_its_type_check():
     from pythonfmu import Fmi2Slave, Integer, Real
 
-    from controller_fmu import Controller
+    from fmu.controller_fmu import Controller
 
     slave = Controller(instance_name="accessors", resources=str(REPO_ROOT))
     reals = [vr for vr, v in slave.vars.items() if isinstance(v, Real) and v.getter is not None]

@@ -1,28 +1,24 @@
 """The small real FMUs the master's tests run on, built from the sources beside this file:
 pythonfmu ones (integrator, faulty) and one in C (status) that returns any FMI status from a step."""
 import subprocess
-import sys
 import tempfile
 import zipfile
 from pathlib import Path
 
 import fmpy
 
-from fmu.build import DIGEST_SUFFIX, FMU_SOURCES, build_fmu, sources_digest
+from fmu.build import DIGEST_SUFFIX, build_fmu, sources_digest
 
 SOURCES = Path(__file__).resolve().parent
 PYTHON_FMUS = ("integrator", "faulty")
 C_FMU = SOURCES / "status"
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
-PORTS = FMU_SOURCES / "fmu_ports.py"
 
 
 def build_test_fmus(out_dir: Path) -> dict[str, Path]:
     """{name: FMU path}; each rebuilt only when its sources changed."""
     out_dir = Path(out_dir)
-    if str(FMU_SOURCES) not in sys.path:  # the scripts import fmu_ports, as the project's FMUs do
-        sys.path.append(str(FMU_SOURCES))
-    built = {name: build_fmu(SOURCES / f"{name}.py", out_dir / f"{name}.fmu", [PORTS]) for name in PYTHON_FMUS}
+    built = {name: build_fmu(SOURCES / f"{name}.py", out_dir / f"{name}.fmu") for name in PYTHON_FMUS}
     built["status"] = build_c_fmu(C_FMU, out_dir / "status.fmu")
     return built
 

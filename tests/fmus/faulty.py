@@ -9,8 +9,9 @@ failure (what happens in the step that ends after fail_at):
 """
 import math
 
-from fmu_ports import hold_namespace
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+
+from fmu.fmu_ports import hold_namespace
 
 
 hold_namespace(globals())  # see fmu/fmu_ports.py

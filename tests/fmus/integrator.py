@@ -4,8 +4,9 @@ Two of them, gains +1 and -1, wired output to input make a harmonic oscillator w
 co-simulated trajectory is known exactly for either ordering of the master.
 Also counts its steps (an Integer output) so Integer exchange is exercised.
 """
-from fmu_ports import hold_namespace
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+
+from fmu.fmu_ports import hold_namespace
 
 
 hold_namespace(globals())  # see fmu/fmu_ports.py
