@@ -1,4 +1,12 @@
-"""The standalone run: plant and controller coupled in one process, no FMU layer."""
+"""The standalone run: plant and controller coupled in one process, no FMU layer, in either of the
+master's orders, with the same trajectory as the co-simulation of that order:
+
+- "gauss-seidel": the controller steps on the sensors of time t, the plant then integrates over
+  [t, t + h] with those commands (the paper's control step);
+- "jacobi": both step from the values of time t, so the plant integrates over [t, t + h] with the
+  commands the controller computed from the sensors of t - h (one step of latency, as in any real
+  sampled loop and in libcosim); over the first step it has the FMU's initial commands, zero.
+"""
 from __future__ import annotations
 
 import math
@@ -7,30 +15,44 @@ from collections.abc import Callable, Mapping
 from interface.scenario import Scenario
 from interface.signals import COMMAND_NAMES, SENSOR_NAMES
 
+from .master import time_grid
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+
 
 class SignalFault(RuntimeError):
     """A part produced a value that is not a finite number."""
 
 
 def simulate_standalone(scenario: Scenario, controller, step_size: float,
-                        on_row: Callable[[float, Mapping[str, float]], bool]) -> float:
-    """Step plant and controller at `step_size` until `on_row(t, signals)` says stop (True)
-    or the scenario's end time passes. Returns the last simulated time."""
+                        on_row: Callable[[float, Mapping[str, float]], None],
+                        should_stop: Callable[[], bool] = lambda: False, algorithm: str = "gauss-seidel") -> float:
+    """Step plant and controller at `step_size` in `algorithm`'s order, handing every row to
+    `on_row(t, signals)`, until `should_stop()` or the scenario's end time. Each row holds the
+    sensors of t and the commands computed from them; t runs on the master's time grid, so that a
+    row is the cosim row of the same order bit for bit. Returns the last simulated time."""
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {algorithm!r} (expected {' or '.join(ALGORITHMS)})")
     from plant import Plant  # Exudyn is imported only by the run that needs it
 
     plant = Plant(scenario)
+    delayed = algorithm == "jacobi"
+    applied = dict.fromkeys(COMMAND_NAMES, 0.0)
+    n_steps = int(round((scenario.end_time - plant.time) / step_size))
+    grid = time_grid(plant.time, n_steps, step_size)
     try:
-        t = plant.time
-        while True:
+        for n, t in enumerate(grid):
             outputs = plant.outputs()
             commands = controller.step(t, {name: outputs[name] for name in SENSOR_NAMES})
             row = {**outputs, **commands}
             _check_finite(t, row)
-            if on_row(t, row) or t >= scenario.end_time - 1e-9:
+            on_row(t, row)
+            if should_stop() or n == n_steps:
                 return t
-            plant.set_inputs({name: commands[name] for name in COMMAND_NAMES})
+            current = {name: commands[name] for name in COMMAND_NAMES}
+            plant.set_inputs(applied if delayed else current)
+            applied = current
             plant.advance(step_size)
-            t = plant.time
     finally:
         plant.close()
 

@@ -23,7 +23,7 @@ from types import SimpleNamespace
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "tests")]
 
-from cosim.ssp import ComponentSpec, write_ssp  # noqa: E402
+from cosim.master.ssp import ComponentSpec, write_ssp  # noqa: E402
 from fmus.catalog import build_test_fmus  # noqa: E402
 
 STEP, STOP, FAIL_AT = 0.1, 1.0, 0.5

@@ -20,6 +20,7 @@ import pythonfmu
 from pythonfmu import FmuBuilder
 
 from interface.config import REPO_ROOT
+from interface.variants import VARIANTS
 
 FMU_SOURCES = Path(__file__).resolve().parent
 DEFAULT_OUT_DIR = FMU_SOURCES / "build"
@@ -31,17 +32,11 @@ DIGEST_SUFFIX = ".sources"
 # of a package that any of them imported, and interface.config finds the data files (vehicles/,
 # controllers/) beside that copy, whichever FMU it came from.
 PROJECT_FILES = ("interface", "plant", "controller", "controllers", "vehicles")
-# The `fmu` package as every FMU built here carries it (build_fmu adds it): the slave scripts,
-# which import each other and fmu.fmu_ports as package modules, without the build tooling.
-FMU_PACKAGE_FILES = ("__init__.py", "fmu_ports.py", "plant_fmu.py", "plant_fine_fmu.py", "controller_fmu.py",
-                     "baseline_fmu.py")
-# name of the FMU -> its slave script in fmu/
-PROJECT_FMUS: dict[str, str] = {
-    "Plant": "plant_fmu.py",
-    "PlantFine": "plant_fine_fmu.py",
-    "Controller": "controller_fmu.py",
-    "BaselineController": "baseline_fmu.py",
-}
+# The FMUs, one per variant of interface/variants.py: name -> the slave script it is built from.
+PROJECT_FMUS = {variant.fmu: variant.script for variant in VARIANTS}
+# The `fmu` package as every FMU built here carries it (build_fmu adds it): the slave scripts, which
+# import fmu.fmu_ports and each other as package modules, without the build tooling.
+FMU_PACKAGE_FILES = ("__init__.py", "fmu_ports.py", *PROJECT_FMUS.values())
 
 
 class FmuBuildError(RuntimeError):

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.master import read_ssp
-from cosim.ssp import PARAMETER_SET
+from cosim.master.ssp import PARAMETER_SET
 
 TBB = Path(sys.prefix) / "lib" / "libtbb.so.12"
 
