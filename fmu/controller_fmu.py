@@ -9,8 +9,7 @@ returns over the next step. Parameters: the scenario (TOML text of a scenario fi
 from pythonfmu import Fmi2Causality
 
 from controller import Controller as SituationalController, load_settings
-from fmu.fmu_ports import (BUNDLED_VEHICLE, SignalSlave, bundled_or_given, hold_namespace, register_parameter,
-                           register_signals, store)
+from fmu.fmu_ports import BUNDLED_VEHICLE, SignalSlave, bundled_or_given, hold_namespace
 from interface.config import parse_toml
 from interface.scenario import scenario_from_dict
 from interface.signals import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
@@ -30,12 +29,11 @@ class Controller(SignalSlave):
         self.scenario = ""
         self.vehicle = ""
         self.settings = ""
-        register_parameter(self, "scenario", "the scenario: TOML text of a scenario file (required: cruise speed, [controller] overrides)")
-        register_parameter(self, "vehicle", f"vehicle TOML file; empty: the bundled {BUNDLED_VEHICLE}")
-        register_parameter(self, "settings", f"controller settings TOML; empty: the bundled {BUNDLED_SETTINGS}")
-        self.inputs, self.outputs = {}, {}
-        register_signals(self, CONTROLLER_INPUTS, Fmi2Causality.input, self.inputs)
-        register_signals(self, CONTROLLER_OUTPUTS, Fmi2Causality.output, self.outputs)
+        self.register_parameter("scenario", "the scenario: TOML text of a scenario file (required: cruise speed, [controller] overrides)")
+        self.register_parameter("vehicle", f"vehicle TOML file; empty: the bundled {BUNDLED_VEHICLE}")
+        self.register_parameter("settings", f"controller settings TOML; empty: the bundled {BUNDLED_SETTINGS}")
+        self.inputs = self.register_signals(CONTROLLER_INPUTS, Fmi2Causality.input)
+        self.outputs = self.register_signals(CONTROLLER_OUTPUTS, Fmi2Causality.output)
         self.controller = None
 
     def exit_initialization_mode(self):
@@ -49,5 +47,5 @@ class Controller(SignalSlave):
         self.controller = self.controller_class(settings)
 
     def do_step(self, current_time, step_size):
-        store(self.outputs, self.controller.step(current_time, dict(self.inputs)), CONTROLLER_OUTPUTS)
+        self.outputs.store(self.controller.step(current_time, dict(self.inputs)))
         return True

@@ -6,72 +6,131 @@ this module as fmu.fmu_ports.
 """
 import atexit
 import ctypes
-import functools
+import operator
 import os
 import sys
 import threading
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 
 
+class SignalValues(dict):
+    """The values of a list of interface signals by name, Real ones as float and Integer ones as
+    int, as FMI passes them: what a SignalSlave's signal variables read and write."""
+
+    def __init__(self, signals):
+        super().__init__((s.name, 0 if s.type == "Integer" else 0.0) for s in signals)
+        self._reals = tuple(s.name for s in signals if s.type != "Integer")
+        self._integers = tuple(s.name for s in signals if s.type == "Integer")
+        self._pick_reals, self._pick_integers = _picker(self._reals), _picker(self._integers)
+
+    def store(self, new: Mapping) -> None:
+        """Every signal's value from `new`, converted to its type (a KeyError names a missing one)."""
+        self.update(zip(self._reals, map(float, self._pick_reals(new))))
+        self.update(zip(self._integers, map(int, self._pick_integers(new))))
+
+
+def _picker(names: Sequence[str]) -> Callable[[Mapping], tuple]:
+    """A function giving the values of `names` in a mapping as a tuple, at C speed."""
+    if len(names) == 1:
+        name = names[0]
+        return lambda mapping: (mapping[name],)
+    return operator.itemgetter(*names) if names else lambda mapping: ()
+
+
 class SignalSlave(Fmi2Slave):
-    """A slave whose Real and Integer values are read and written in lists a master repeats every
-    step: pythonfmu looks up and type-checks each variable on every call, here each list is
-    checked once (pythonfmu's own check, which raises TypeError) and its getters or setters kept."""
+    """A slave whose interface signals are FMI variables with their values in SignalValues.
+
+    A master repeats the same lists of value references every step, and pythonfmu looks up and
+    type-checks each variable on every call. Here each list is checked once (pythonfmu's own
+    check, which raises TypeError) and kept as one access of the SignalValues that hold it: an
+    operator.itemgetter to read, dict.update to write. A list that is not all signals of one
+    SignalValues (a parameter in it, say) keeps its variables' own getters and setters."""
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self._accessors = {}  # (kind, value references) -> getters or setters
+        self._signal_homes = {}  # value reference -> (the SignalValues holding it, signal name)
+        self._accessors = {}  # (kind, value references) -> reader or writer of that list
 
-    def _kept(self, kind: str, vrs, check) -> list:
-        """The getters or setters of the value references `vrs`, checked by pythonfmu's `check`
-        the first time this list comes."""
-        key = (kind, tuple(vrs))
-        accessors = self._accessors.get(key)
-        if accessors is None:
-            check()
-            side = "getter" if kind.startswith("get") else "setter"
-            accessors = self._accessors[key] = [getattr(self.vars[vr], side) for vr in vrs]
-        return accessors
+    def register_signals(self, signals, causality) -> SignalValues:
+        """One FMI variable per interface signal (an input, or an output); returns their values."""
+        values = SignalValues(signals)
+        for signal in signals:
+            integer = signal.type == "Integer"
+            setter = None
+            if causality == Fmi2Causality.input:
+                def setter(value, name=signal.name):
+                    values[name] = value
+            variable = (Integer if integer else Real)(
+                signal.name, causality=causality,
+                variability=Fmi2Variability.discrete if integer else Fmi2Variability.continuous,
+                description=f"{signal.description} [{signal.unit}]",
+                getter=lambda name=signal.name: values[name], setter=setter)
+            self.register_variable(variable)
+            self._signal_homes[variable.value_reference] = (values, signal.name)
+        return values
+
+    def register_parameter(self, name: str, description: str, kind=String) -> None:
+        """A fixed parameter held in the attribute `name`."""
+        self.register_variable(kind(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                                    description=description))
 
     def get_real(self, vrs):
-        return [float(get()) for get in self._kept("get_real", vrs, lambda: Fmi2Slave.get_real(self, vrs))]
+        key = ("get_real", tuple(vrs))
+        return (self._accessors.get(key) or self._keep(key, Fmi2Slave.get_real, vrs))()
 
     def get_integer(self, vrs):
-        return [int(get()) for get in self._kept("get_integer", vrs, lambda: Fmi2Slave.get_integer(self, vrs))]
+        key = ("get_integer", tuple(vrs))
+        return (self._accessors.get(key) or self._keep(key, Fmi2Slave.get_integer, vrs))()
 
     def set_real(self, vrs, values):
-        setters = self._kept("set_real", vrs, lambda: Fmi2Slave.set_real(self, vrs, values))
-        for set_value, value in zip(setters, values):
-            set_value(value)
+        key = ("set_real", tuple(vrs))
+        (self._accessors.get(key) or self._keep(key, Fmi2Slave.set_real, vrs, values))(values)
 
     def set_integer(self, vrs, values):
-        setters = self._kept("set_integer", vrs, lambda: Fmi2Slave.set_integer(self, vrs, values))
-        for set_value, value in zip(setters, values):
-            set_value(value)
+        key = ("set_integer", tuple(vrs))
+        (self._accessors.get(key) or self._keep(key, Fmi2Slave.set_integer, vrs, values))(values)
 
+    def _keep(self, key, check, vrs, *values) -> Callable:
+        """The accessor of the list `vrs`, kept once pythonfmu's `check` has passed it."""
+        check(self, vrs, *values)
+        kind = key[0]
+        if kind.startswith("get"):
+            accessor = self._reader(vrs, float if kind == "get_real" else int)
+        else:
+            accessor = self._writer(vrs)
+        self._accessors[key] = accessor
+        return accessor
 
-def register_signals(slave, signals, causality, values: dict) -> None:
-    """One FMI variable per interface signal, its value in values[signal.name]."""
-    for signal in signals:
-        integer = signal.type == "Integer"
-        values[signal.name] = 0 if integer else 0.0
-        setter = None
-        if causality == Fmi2Causality.input:
-            def setter(value, name=signal.name):
-                values[name] = value
-        slave.register_variable((Integer if integer else Real)(
-            signal.name, causality=causality,
-            variability=Fmi2Variability.discrete if integer else Fmi2Variability.continuous,
-            description=f"{signal.description} [{signal.unit}]",
-            getter=lambda name=signal.name: values[name], setter=setter))
+    def _reader(self, vrs, convert) -> Callable[[], list]:
+        signals = self._signals_of_one_home(vrs)
+        if signals is None:
+            getters = [self.vars[vr].getter for vr in vrs]
+            return lambda: [convert(get()) for get in getters]
+        values, names = signals
+        pick = _picker(names)
+        return lambda: list(pick(values))  # SignalValues hold their values converted
 
+    def _writer(self, vrs) -> Callable[[Sequence], None]:
+        signals = self._signals_of_one_home(vrs)
+        if signals is None:
+            setters = [self.vars[vr].setter for vr in vrs]
 
-def register_parameter(slave, name: str, description: str, kind=String) -> None:
-    """A fixed parameter held in the attribute `name` of `slave`."""
-    slave.register_variable(kind(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-                                 description=description))
+            def write(new):
+                for set_value, value in zip(setters, new):
+                    set_value(value)
+            return write
+        values, names = signals
+        return lambda new: values.update(zip(names, new))
+
+    def _signals_of_one_home(self, vrs) -> tuple[SignalValues, tuple[str, ...]] | None:
+        """The SignalValues holding every variable of `vrs` and their names, if one holds them all."""
+        homes = [self._signal_homes.get(vr) for vr in vrs]
+        if not homes or None in homes or any(values is not homes[0][0] for values, _ in homes):
+            return None
+        return homes[0][0], tuple(name for _, name in homes)
 
 
 BUNDLED_VEHICLE = "vehicles/reference.toml"  # inside every project FMU's resources
@@ -80,21 +139,6 @@ BUNDLED_VEHICLE = "vehicles/reference.toml"  # inside every project FMU's resour
 def bundled_or_given(given: str, resources: str, bundled: str) -> Path:
     """The file a path parameter names, or the one bundled in the FMU resources when it is empty."""
     return Path(given).expanduser().resolve() if given else Path(resources) / bundled
-
-
-def store(values: dict, new: dict, signals) -> None:
-    """values updated from `new` for every signal, Integer ones as int (FMI Integer needs one)."""
-    reals, integers = _names_by_type(signals)
-    for name in reals:
-        values[name] = float(new[name])
-    for name in integers:
-        values[name] = int(new[name])
-
-
-@functools.cache
-def _names_by_type(signals) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """The names of the Real and of the Integer signals (store runs every step)."""
-    return (tuple(s.name for s in signals if s.type != "Integer"), tuple(s.name for s in signals if s.type == "Integer"))
 
 
 # pythonfmu 0.7.0's FMU library, on every fmi2Instantiate, runs the slave module's code again in

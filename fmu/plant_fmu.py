@@ -7,8 +7,7 @@ vehicle), and solver settings that override the files' [solver] table when set.
 """
 from pythonfmu import Fmi2Causality, Real
 
-from fmu.fmu_ports import (BUNDLED_VEHICLE, SignalSlave, bundled_or_given, hold_namespace, register_parameter,
-                           register_signals, store)
+from fmu.fmu_ports import BUNDLED_VEHICLE, SignalSlave, bundled_or_given, hold_namespace
 from interface.config import parse_toml
 from interface.scenario import scenario_from_dict
 from interface.signals import PLANT_INPUTS, PLANT_OUTPUTS
@@ -31,13 +30,12 @@ class Plant(SignalSlave):
         self.vehicle = ""
         self.integrator = self.default_integrator
         self.solver_step_size = self.default_solver_step_size
-        register_parameter(self, "scenario", "the scenario: TOML text of a scenario file (required)")
-        register_parameter(self, "vehicle", f"vehicle TOML file; empty: the bundled {BUNDLED_VEHICLE}")
-        register_parameter(self, "integrator", "GeneralizedAlpha, ExplicitMidpoint or RK44; empty: as the files say")
-        register_parameter(self, "solver_step_size", "integrator step [s]; 0: as the files say", kind=Real)
-        self.inputs, self.outputs = {}, {}
-        register_signals(self, PLANT_INPUTS, Fmi2Causality.input, self.inputs)
-        register_signals(self, PLANT_OUTPUTS, Fmi2Causality.output, self.outputs)
+        self.register_parameter("scenario", "the scenario: TOML text of a scenario file (required)")
+        self.register_parameter("vehicle", f"vehicle TOML file; empty: the bundled {BUNDLED_VEHICLE}")
+        self.register_parameter("integrator", "GeneralizedAlpha, ExplicitMidpoint or RK44; empty: as the files say")
+        self.register_parameter("solver_step_size", "integrator step [s]; 0: as the files say", kind=Real)
+        self.inputs = self.register_signals(PLANT_INPUTS, Fmi2Causality.input)
+        self.outputs = self.register_signals(PLANT_OUTPUTS, Fmi2Causality.output)
         self.plant = None
 
     def exit_initialization_mode(self):
@@ -54,12 +52,12 @@ class Plant(SignalSlave):
         scenario = scenario_from_dict(data, source=SCENARIO_SOURCE,
                                       vehicle_path=bundled_or_given(self.vehicle, self.resources, BUNDLED_VEHICLE))
         self.plant = VehiclePlant(scenario)
-        store(self.outputs, self.plant.outputs(), PLANT_OUTPUTS)
+        self.outputs.store(self.plant.outputs())
 
     def do_step(self, current_time, step_size):
         self.plant.set_inputs(self.inputs)
         self.plant.advance(step_size)
-        store(self.outputs, self.plant.outputs(), PLANT_OUTPUTS)
+        self.outputs.store(self.plant.outputs())
         return True
 
     def terminate(self):

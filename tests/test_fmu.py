@@ -277,21 +277,41 @@ def test_no_fmu_library_touches_freed_memory_at_exit(project_fmus, tmp_path):
 
 
 def test_the_kept_accessors_give_what_pythonfmu_gives_and_keep_its_type_check():
-    from pythonfmu import Fmi2Slave, Integer, Real
+    from pythonfmu import Fmi2Slave
 
     from fmu.controller_fmu import Controller
+    from fmu.plant_fmu import Plant
 
-    slave = Controller(instance_name="accessors", resources=str(REPO_ROOT))
-    reals = [vr for vr, v in slave.vars.items() if isinstance(v, Real) and v.getter is not None]
-    integers = [vr for vr, v in slave.vars.items() if isinstance(v, Integer)]
-    inputs = [vr for vr, v in slave.vars.items() if isinstance(v, Real) and v.setter is not None]
-    assert reals and integers and inputs
-    for _ in range(2):  # the first call checks and keeps, the second uses what it kept
-        slave.set_real(inputs, [0.5 + i for i in range(len(inputs))])
-        assert slave.get_real(reals) == Fmi2Slave.get_real(slave, reals)
-        assert slave.get_integer(integers) == Fmi2Slave.get_integer(slave, integers)
-    assert [slave.vars[vr].getter() for vr in inputs] == [0.5 + i for i in range(len(inputs))]
+    slave = Plant(instance_name="accessors", resources=str(REPO_ROOT))
+    by_name = {v.name: vr for vr, v in slave.vars.items()}
+    inputs, outputs = ([by_name[s.name] for s in signals] for signals in (PLANT_INPUTS, PLANT_OUTPUTS))
+    parameter = by_name["solver_step_size"]
+    for step in range(3):  # the first call checks and keeps, the others use what it kept
+        commands = [0.5 * step + i for i in range(len(inputs))]
+        slave.set_real(inputs, commands)
+        assert slave.get_real(inputs) == commands == [slave.inputs[s.name] for s in PLANT_INPUTS]
+        slave.outputs.store({s.name: np.float64(step + i) for i, s in enumerate(PLANT_OUTPUTS)})
+        measured = slave.get_real(outputs)
+        assert measured == [float(step + i) for i in range(len(outputs))]
+        assert all(type(value) is float for value in measured)
+        for mixed in ([outputs[3], parameter], [inputs[0], outputs[0]]):  # not all of one SignalValues
+            assert slave.get_real(mixed) == Fmi2Slave.get_real(slave, mixed)
+    assert slave.get_real([]) == []
+    with pytest.raises(KeyError, match="fn_6"):
+        slave.outputs.store({s.name: 1.0 for s in PLANT_OUTPUTS if s.name != "fn_6"})
+    with pytest.raises(TypeError):  # an output has no setter: pythonfmu's check refuses the list
+        slave.set_real(outputs[:2], [1.0, 2.0])
+
+    controller = Controller(instance_name="accessors", resources=str(REPO_ROOT))
+    by_name = {v.name: vr for vr, v in controller.vars.items()}
+    integers, reals = [by_name["mode"], by_name["stage"]], [by_name["H_1"], by_name["wheel_torque_1"]]
+    controller.outputs.store({**{s.name: 0.25 for s in CONTROLLER_OUTPUTS}, "mode": 2.0, "stage": 3})
+    for _ in range(2):
+        modes = controller.get_integer(integers)
+        assert modes == Fmi2Slave.get_integer(controller, integers) == [2, 3]
+        assert all(type(value) is int for value in modes)  # FMI Integer: stored as int whatever came
+        assert controller.get_real(reals) == [0.25, 0.25]
     with pytest.raises(TypeError):
-        slave.get_real(integers[:1])
+        controller.get_real(integers[:1])
     with pytest.raises(TypeError):
-        slave.get_integer(reals[:1])
+        controller.get_integer(reals[:1])
