@@ -1,21 +1,28 @@
-"""Master overhead per macro step, ours against libcosim, on the same SSP of trivial FMUs.
+"""Master overhead per macro step, ours against libcosim and Ecos, on the same SSP directories.
 
-The system is the two-integrator oscillator of tests/test_master.py (pythonfmu FMUs, one Real and
-one Integer output each, two connections). Each figure is the median over repeats of the wall time
-per macro step of the stepping loop alone (set-up and initialization excluded):
+Two systems, each one SSP directory that all three masters read:
+- oscillator: the two-integrator oscillator of tests/test_master.py (trivial pythonfmu FMUs, one
+  Real and one Integer output each, two connections);
+- vehicle: the SSP a cosim run writes (scenarios/flat.toml): the plant and controller FMUs, 48
+  outputs, 28 connections, the scenario bound as a String parameter.
 
+Each figure is the median over interleaved repeats of the wall time per macro step of the stepping
+loop alone (set-up and initialization excluded):
 - ours, Jacobi and Gauss-Seidel, writing every output to trajectory.csv as a run does;
 - libcosim (libcosimpy), its fixed-step (Jacobi) algorithm, with a last-value observer (which reads
-  every variable each step, as our trajectory does) and with no observer;
-- the floor: the same FMI calls (set inputs, doStep, get outputs) issued in a bare loop, i.e. what
-  the FMUs themselves cost; a master's overhead is its time above this.
+  every variable each step, as our trajectory does) and with none;
+- Ecos (ecospy), its fixed-step (Jacobi) algorithm, which steps the FMUs in parallel on TBB
+  threads, with no observer;
+- the floor: the FMI calls of each step (set the connected inputs, doStep, get every output, per
+  FMU; the outputs copied to the inputs in Jacobi order) in a bare loop, statuses unchecked: what
+  the FMUs themselves cost. A master's own overhead is its time above the floor.
 
-Run: .venv/bin/python benchmarks/bench_master.py [--steps N] [--repeats R]
+Run: .venv/bin/python benchmarks/bench_master.py [--steps N] [--vehicle-steps N] [--repeats R]
 """
 from __future__ import annotations
 
 import argparse
-import ctypes
+import os
 import statistics
 import sys
 import tempfile
@@ -26,20 +33,24 @@ from types import SimpleNamespace
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "tests")]
 
-from fmpy import extract, read_model_description  # noqa: E402
-from fmpy.fmi2 import FMU2Slave  # noqa: E402
 from libcosimpy.CosimExecution import CosimExecution  # noqa: E402
 from libcosimpy.CosimLogging import CosimLogLevel, log_output_level  # noqa: E402
 from libcosimpy.CosimObserver import CosimObserver  # noqa: E402
 
-from cosim.master import Observer, simulate_ssp  # noqa: E402
+from cosim.master import Observer, read_ssp, simulate_ssp  # noqa: E402
+from cosim.master.algorithm import connect  # noqa: E402
+from cosim.master.slave import FmuLog, Slave  # noqa: E402
 from cosim.master.ssp import ComponentSpec, write_ssp  # noqa: E402
+from ecos_peer import ecos_simulation  # noqa: E402
+from fmu.project_ssp import write_project_ssp  # noqa: E402
 from fmus.catalog import build_test_fmus  # noqa: E402
 
 STEP = 0.01
+FLOOR = "floor: the FMI calls alone"
 
 
-def oscillator_ssp(fmus: dict[str, Path], ssp_dir: Path, n_steps: int) -> Path:
+def oscillator_ssp(ssp_dir: Path, n_steps: int) -> Path:
+    fmus = build_test_fmus(REPO / "fmu" / "build" / "test-fmus")
     real, integer = (lambda n: SimpleNamespace(name=n, type="Real")), (lambda n: SimpleNamespace(name=n, type="Integer"))
     components = [ComponentSpec(name, fmus["integrator"], [real("u")], [real("x"), integer("steps")],
                                 {"gain": gain, "x0": x0}) for name, gain, x0 in (("a", 1.0, 1.0), ("b", -1.0, 0.0))]
@@ -47,17 +58,22 @@ def oscillator_ssp(fmus: dict[str, Path], ssp_dir: Path, n_steps: int) -> Path:
                      step_size=STEP, stop_time=n_steps * STEP)
 
 
+def vehicle_ssp(ssp_dir: Path, n_steps: int) -> Path:
+    return write_project_ssp(ssp_dir, (REPO / "scenarios" / "flat.toml").read_text(), stop_time=n_steps * STEP,
+                             step_size=STEP)
+
+
 def ours(ssp: Path, out_dir: Path, n_steps: int, algorithm: str) -> float:
-    """Seconds per step between the first and the last completed step."""
+    """Seconds per step from the initial row to the last."""
     stamps = []
 
-    class Stamps(Observer):
+    class Stamps(Observer):  # told of the initial row and of every step
         def step_complete(self, t, values):
             stamps.append(time.perf_counter())
 
     summary = simulate_ssp(ssp, algorithm=algorithm, out_dir=out_dir, observers=(Stamps(),))
-    assert summary["outcome"] == "completed" and len(stamps) == n_steps, summary
-    return (stamps[-1] - stamps[0]) / (n_steps - 1)
+    assert summary["outcome"] == "completed" and len(stamps) == n_steps + 1, summary
+    return (stamps[-1] - stamps[0]) / n_steps
 
 
 def libcosim(ssp: Path, n_steps: int, observe: bool) -> float:
@@ -73,72 +89,105 @@ def libcosim(ssp: Path, n_steps: int, observe: bool) -> float:
     return elapsed / (n_steps - 1)
 
 
-def floor(fmu_path: Path, unzip_root: Path, n_steps: int) -> float:
-    """The FMI calls of one macro step, two FMUs, no master: set u, doStep, get x and steps."""
-    model = read_model_description(str(fmu_path))
-    refs = {v.name: v.valueReference for v in model.modelVariables}
-    slaves = []
-    for name in ("a", "b"):
-        slave = FMU2Slave(guid=model.guid, unzipDirectory=extract(str(fmu_path), str(unzip_root / name)),
-                          modelIdentifier=model.coSimulation.modelIdentifier, instanceName=name)
-        slave.instantiate()
-        slave.setupExperiment(startTime=0.0)
-        slave.enterInitializationMode()
-        slave.exitInitializationMode()
-        slaves.append(slave)
-    f = slaves[0]._functions
-    get_real, get_int, set_real, do_step = f["fmi2GetReal"], f["fmi2GetInteger"], f["fmi2SetReal"], f["fmi2DoStep"]
-    u_ref, x_ref, steps_ref = ((ctypes.c_uint * 1)(refs[n]) for n in ("u", "x", "steps"))
-    values = [(ctypes.c_double * 1)(), (ctypes.c_int * 1)()]
-    t = 0.0
+def ecos(ssp: Path, n_steps: int) -> float:
+    simulation = ecos_simulation(ssp)
+    try:
+        simulation.step(1)
+        start = time.perf_counter()
+        simulation.step(n_steps - 1)
+        elapsed = time.perf_counter() - start
+        simulation.terminate()
+    finally:
+        simulation.free()
+    return elapsed / (n_steps - 1)
+
+
+def floor(ssp: Path, unzip_root: Path, n_steps: int) -> float:
+    """The FMI calls of the system's steps in Jacobi order, loaded and initialized as our master does
+    (its Slave and connections), issued in a bare loop."""
+    system = read_ssp(ssp)
+    slaves = {c.name: Slave(c, c.source, FmuLog()) for c in system.components}
+    for slave in slaves.values():
+        slave.load(unzip_root)
+    routes = [(r.source, r.source_index, r.target, r.target_index) for r in connect(system, slaves)]
+    for component in system.components:
+        slave = slaves[component.name]
+        slave.fmu.setupExperiment(startTime=system.start_time)
+        slave.set_parameters(component.parameters)
+        slave.fmu.enterInitializationMode()
+        slave.fmu.exitInitializationMode()
+    calls = []  # per slave: (instance, its fmi2Set* calls, fmi2DoStep, its fmi2Get* calls)
+    for slave in slaves.values():
+        library = slave.fmu.dll
+        sets = [(getattr(library, f"fmi2Set{kind}"), vrs, len(names), values)
+                for kind, (names, vrs, values, _) in slave.inp.items()]
+        gets = [(getattr(library, f"fmi2Get{kind}"), vrs, len(names), values)
+                for kind, (names, vrs, values, _) in slave.out.items()]
+        calls.append((slave.fmu.component, sets, library.fmi2DoStep, gets))
+    for component, _, _, gets in calls:  # the initial outputs, which the first step's inputs copy
+        for get, vrs, n, values in gets:
+            get(component, vrs, n, values)
+    t = system.start_time
     start = time.perf_counter()
     for _ in range(n_steps):
-        for slave in slaves:
-            set_real(slave.component, u_ref, 1, values[0])
-            do_step(slave.component, t, STEP, 1)
-            get_real(slave.component, x_ref, 1, values[0])
-            get_int(slave.component, steps_ref, 1, values[1])
+        for source, i, target, j in routes:
+            target[j] = source[i]
+        for component, sets, do_step, _ in calls:
+            for set_values, vrs, n, values in sets:
+                set_values(component, vrs, n, values)
+        for component, _, do_step, _ in calls:
+            do_step(component, t, STEP, 1)
+        for component, _, _, gets in calls:
+            for get, vrs, n, values in gets:
+                get(component, vrs, n, values)
         t += STEP
     elapsed = time.perf_counter() - start
-    for slave in slaves:
-        slave.terminate()
-        slave.fmi2FreeInstance(slave.component)  # the library stays loaded, as in cosim.master
+    for slave in slaves.values():
+        slave.close()
     return elapsed / n_steps
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, default=2000)
+    parser.add_argument("--steps", type=int, default=2000, help="macro steps of the oscillator")
+    parser.add_argument("--vehicle-steps", type=int, default=300, help="macro steps of the vehicle")
     parser.add_argument("--repeats", type=int, default=7)
     args = parser.parse_args()
     log_output_level(CosimLogLevel.ERROR)
     with tempfile.TemporaryDirectory(prefix="bench-master-") as tmp:
         tmp = Path(tmp)
-        fmus = build_test_fmus(REPO / "fmu" / "build" / "test-fmus")
-        ssp = oscillator_ssp(fmus, tmp / "ssp", args.steps)
+        os.environ["TMPDIR"] = str(tmp)  # Ecos unpacks its FMUs there
+        systems = {"oscillator": (oscillator_ssp(tmp / "oscillator", args.steps), args.steps),
+                   "vehicle": (vehicle_ssp(tmp / "vehicle", args.vehicle_steps), args.vehicle_steps)}
         runs = {
-            "ours, jacobi (trajectory.csv written)": lambda i: ours(ssp, tmp / f"j{i}", args.steps, "jacobi"),
-            "ours, gauss-seidel (trajectory.csv written)": lambda i: ours(ssp, tmp / f"g{i}", args.steps,
-                                                                         "gauss-seidel"),
-            "libcosim, last-value observer": lambda i: libcosim(ssp, args.steps, observe=True),
-            "libcosim, no observer": lambda i: libcosim(ssp, args.steps, observe=False),
-            "floor: the FMI calls alone": lambda i: floor(fmus["integrator"], tmp / f"floor{i}", args.steps),
+            "ours, jacobi (trajectory.csv written)": lambda ssp, n, i: ours(ssp, tmp / f"j{i}", n, "jacobi"),
+            "ours, gauss-seidel (trajectory.csv written)": lambda ssp, n, i: ours(ssp, tmp / f"g{i}", n,
+                                                                                  "gauss-seidel"),
+            "libcosim, last-value observer": lambda ssp, n, i: libcosim(ssp, n, observe=True),
+            "libcosim, no observer": lambda ssp, n, i: libcosim(ssp, n, observe=False),
+            "Ecos, no observer": lambda ssp, n, i: ecos(ssp, n),
+            FLOOR: lambda ssp, n, i: floor(ssp, tmp / f"floor{i}", n),
         }
-        samples = {name: [] for name in runs}
+        samples = {(system, name): [] for system in systems for name in runs}
         for i in range(args.repeats):  # interleaved, so that machine load falls on all alike
-            for name, run in runs.items():
-                samples[name].append(run(i) * 1e6)
-    medians = {name: statistics.median(values) for name, values in samples.items()}
-    base = medians["floor: the FMI calls alone"]
-    print(f"2 trivial pythonfmu FMUs, {args.steps} macro steps of {STEP} s, median of {args.repeats} repeats")
-    print(f"{'':46s} {'us/step':>9s} {'min':>8s} {'max':>8s} {'above floor':>12s}")
-    for name, values in samples.items():
-        print(f"{name:46s} {medians[name]:9.1f} {min(values):8.1f} {max(values):8.1f} {medians[name] - base:12.1f}")
-    ours_jacobi = medians["ours, jacobi (trajectory.csv written)"]
-    theirs = medians["libcosim, last-value observer"]
-    print(f"ratio ours/libcosim, per step (Jacobi, all variables read): {ours_jacobi / theirs:.2f}")
-    print(f"ratio ours/libcosim, overhead above the floor: {(ours_jacobi - base) / (theirs - base):.2f}")
-    print(f"ratio ours/libcosim without observer, per step: {ours_jacobi / medians['libcosim, no observer']:.2f}")
+            for system, (ssp, n_steps) in systems.items():
+                for name, run in runs.items():
+                    samples[system, name].append(run(ssp, n_steps, f"{system}-{i}") * 1e6)
+    print(f"macro steps of {STEP} s, median of {args.repeats} interleaved repeats, load {os.getloadavg()[0]:.1f}")
+    for system, (_, n_steps) in systems.items():
+        medians = {name: statistics.median(samples[system, name]) for name in runs}
+        base = medians[FLOOR]
+        print(f"\n{system}, {n_steps} steps")
+        print(f"{'':46s} {'us/step':>9s} {'min':>8s} {'max':>8s} {'above floor':>12s}")
+        for name in runs:
+            values = samples[system, name]
+            print(f"{name:46s} {medians[name]:9.1f} {min(values):8.1f} {max(values):8.1f} "
+                  f"{medians[name] - base:12.1f}")
+        ours_jacobi = medians["ours, jacobi (trajectory.csv written)"]
+        for peer in ("libcosim, last-value observer", "Ecos, no observer"):
+            above = medians[peer] - base
+            print(f"ratio ours (Jacobi) / {peer}: per step {ours_jacobi / medians[peer]:.2f}, above the floor "
+                  + (f"{(ours_jacobi - base) / above:.2f}" if above > 0 else "n/a (the peer is below the floor)"))
 
 
 if __name__ == "__main__":
