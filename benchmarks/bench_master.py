@@ -41,8 +41,8 @@ from cosim.master import Observer, read_ssp, simulate_ssp  # noqa: E402
 from cosim.master.algorithm import connect  # noqa: E402
 from cosim.master.slave import FmuLog, Slave  # noqa: E402
 from cosim.master.ssp import ComponentSpec, write_ssp  # noqa: E402
+from cosim.project_ssp import write_project_ssp  # noqa: E402
 from ecos_peer import ecos_simulation  # noqa: E402
-from fmu.project_ssp import write_project_ssp  # noqa: E402
 from fmus.catalog import build_test_fmus  # noqa: E402
 
 STEP = 0.01

@@ -6,7 +6,6 @@ output (and calculated parameter) whose initial is "approx" or "calculated"; `bu
 """
 from __future__ import annotations
 
-import hashlib
 import io
 import os
 import shutil
@@ -19,18 +18,29 @@ from xml.etree import ElementTree
 import pythonfmu
 from pythonfmu import FmuBuilder
 
-from interface.config import REPO_ROOT
+from interface.resources import files_digest, package_dir
 from interface.variants import VARIANTS
 
-FMU_SOURCES = Path(__file__).resolve().parent
-DEFAULT_OUT_DIR = FMU_SOURCES / "build"
+FMU_SOURCES = package_dir("fmu")
+
+
+def _default_out_dir() -> Path:
+    """fmu/build/ in a source checkout; for an installed package, whose folder is no place for
+    build products, the user's cache (XDG_CACHE_HOME, default ~/.cache)."""
+    if (FMU_SOURCES.parent / "pyproject.toml").is_file():
+        return FMU_SOURCES / "build"
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return cache / "sixwheel" / "fmu"
+
+
+DEFAULT_OUT_DIR = _default_out_dir()
 # The digest of the sources an FMU was built from lives beside it, in <name>.fmu.sources.
 DIGEST_SUFFIX = ".sources"
 
 # Project packages and data bundled into the FMU resources, so that an FMU runs anywhere the pinned
 # packages are installed. Every FMU carries all of them: FMUs in one process share the first copy
-# of a package that any of them imported, and interface.config finds the data files (vehicles/,
-# controllers/) beside that copy, whichever FMU it came from.
+# of a package that any of them imported, and interface.resources finds the data packages
+# (vehicles, controllers) on the same path, whichever FMU they came from.
 PROJECT_FILES = ("interface", "plant", "controller", "controllers", "vehicles")
 # The FMUs, one per variant of interface/variants.py: name -> the slave script it is built from.
 PROJECT_FMUS = {variant.fmu: variant.script for variant in VARIANTS}
@@ -51,7 +61,7 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT_DIR, names: Iterable[str] | Non
         if name not in PROJECT_FMUS:
             raise FmuBuildError(f"unknown FMU {name!r} (known: {', '.join(PROJECT_FMUS)})")
         built[name] = build_fmu(FMU_SOURCES / PROJECT_FMUS[name], out_dir / f"{name}.fmu",
-                                [REPO_ROOT / p for p in PROJECT_FILES])
+                                [package_dir(package) for package in PROJECT_FILES])
     return built
 
 
@@ -89,13 +99,7 @@ def build_fmu(script: str | Path, fmu_path: str | Path, project_files: Iterable[
 
 def sources_digest(paths: Iterable[Path]) -> str:
     """SHA-256 over the names and contents of every source file under `paths`, and pythonfmu's version."""
-    sha = hashlib.sha256(pythonfmu.__version__.encode())
-    for root in paths:
-        files = [root] if root.is_file() else sorted(
-            f for f in root.rglob("*") if f.is_file() and "__pycache__" not in f.parts)
-        for f in files:
-            sha.update(str(f.relative_to(root.parent)).encode() + b"\0" + f.read_bytes())
-    return sha.hexdigest()
+    return files_digest(paths, salt=pythonfmu.__version__)
 
 
 def add_initial_unknowns(fmu_path: Path) -> None:

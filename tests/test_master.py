@@ -8,7 +8,6 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -18,34 +17,9 @@ from cosim.master import (CosimError, CsvRecorder, Execution, InterfaceMismatchE
 from cosim.master.cli import add_simulate_command
 from cosim.master.ssp import ComponentSpec, write_ssp
 from cosim.master.trajectory import read_trajectory
-from fmus.catalog import build_test_fmus
+from systems import STEP, STOP, integer, oscillator, real
 
 REPO = Path(__file__).resolve().parents[1]
-STEP = 0.1
-STOP = 2.0
-
-
-def real(name):
-    return SimpleNamespace(name=name, type="Real")
-
-
-def integer(name):
-    return SimpleNamespace(name=name, type="Integer")
-
-
-@pytest.fixture(scope="session")
-def fmus(request):
-    return build_test_fmus(request.config.cache.mkdir("test-fmus"))
-
-
-def oscillator(fmus, ssp_dir, **ssp_options):
-    """x_a' = x_b, x_b' = -x_a split across two integrator FMUs: a harmonic oscillator."""
-    def integrator(name, gain, x0):
-        return ComponentSpec(name, fmus["integrator"], [real("u")], [real("x"), integer("steps")],
-                             {"gain": gain, "x0": x0})
-    return write_ssp(ssp_dir, [integrator("a", 1.0, 1.0), integrator("b", -1.0, 0.0)],
-                     connections=[("a", "x", "b", "u"), ("b", "x", "a", "u")],
-                     step_size=STEP, stop_time=STOP, **ssp_options)
 
 
 def follower(fmus, ssp_dir, failure, fail_at=0.5):
@@ -346,3 +320,21 @@ def test_cli_user_mistake_prints_one_line_without_traceback(oscillator_ssp, fmus
     assert result.returncode == 2
     assert result.stderr.startswith("error: 5 interface mismatch(es)")
     assert "Traceback" not in result.stderr
+
+
+VEHICLE_PACKAGES = ("plant", "controller", "fmu", "controllers", "vehicles", "scenarios", "sweeps")
+ORCHESTRATION = ("cosim.run", "cosim.cosim_run", "cosim.standalone", "cosim.outcome", "cosim.batch", "cosim.course",
+                 "cosim.compare", "cosim.reference", "cosim.plots")
+
+
+def test_python_m_cosim_simulate_imports_nothing_of_the_vehicle(oscillator_ssp, tmp_path):
+    """The generic master runs any SSP without loading the plant, the controller, the FMU layer or
+    the vehicle's orchestration: `python -X importtime` lists every module the process imported."""
+    result = subprocess.run([sys.executable, "-X", "importtime", "-m", "cosim", "simulate", str(oscillator_ssp),
+                             "--out", str(tmp_path)], capture_output=True, text=True, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    imported = {line.rsplit("|", 1)[-1].strip() for line in result.stderr.splitlines()
+                if line.startswith("import time:")}
+    assert "cosim.master.execution" in imported  # the listing is read right
+    vehicle = sorted(m for m in imported if m.split(".")[0] in VEHICLE_PACKAGES or m in ORCHESTRATION)
+    assert vehicle == []

@@ -18,8 +18,7 @@ import numpy as np
 
 from cosim.master import simulate_ssp
 from cosim.master.trajectory import read_trajectory
-from test_fmu import plant_controller_ssp, project_fmus  # noqa: F401  (project_fmus is a fixture)
-from test_master import STEP, STOP, fmus, oscillator  # noqa: F401  (fmus is a fixture)
+from systems import STEP, STOP, oscillator, plant_controller_ssp
 
 PEER = Path(__file__).resolve().parent / "ecos_peer.py"
 
@@ -41,7 +40,7 @@ def our_jacobi(ssp_dir: Path, out_dir: Path, columns: list[str], **options) -> n
     return np.column_stack([rows[name] for name in columns])[1:]
 
 
-def test_ecos_and_our_jacobi_agree_on_the_oscillator(fmus, tmp_path):  # noqa: F811
+def test_ecos_and_our_jacobi_agree_on_the_oscillator(fmus, tmp_path):
     ssp = oscillator(fmus, tmp_path / "ssp")
     n_steps = int(round(STOP / STEP))
     theirs = run_ecos(ssp, n_steps, ["a::x", "b::x"], tmp_path)
@@ -51,7 +50,7 @@ def test_ecos_and_our_jacobi_agree_on_the_oscillator(fmus, tmp_path):  # noqa: F
     assert np.max(np.abs(theirs)) > 0.5
 
 
-def test_ecos_and_our_jacobi_agree_on_the_plant_and_controller_fmus(project_fmus, tmp_path):  # noqa: F811
+def test_ecos_and_our_jacobi_agree_on_the_plant_and_controller_fmus(project_fmus, tmp_path):
     """The vehicle's SSP as a cosim run writes it: the scenario TOML text bound as a String parameter."""
     ssp = plant_controller_ssp(project_fmus, tmp_path / "ssp")  # flat ground, 1 s
     watched = ["x", "z", "pitch", "bend_angle", "fn_5"]
