@@ -2,6 +2,7 @@
 suite instead of turning the tests that need it into skips."""
 from __future__ import annotations
 
+import ctypes
 import importlib
 import re
 import tomllib
@@ -9,6 +10,7 @@ from importlib import metadata
 
 import pytest
 
+from ecos_peer import TBB, load_ecospy
 from interface.config import REPO_ROOT
 
 PROJECT = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["project"]
@@ -16,6 +18,9 @@ PINS = dict(re.fullmatch(r"([A-Za-z0-9_.-]+)==(\S+)", pin).groups()
             for pin in PROJECT["dependencies"] + PROJECT["optional-dependencies"]["test"])
 # distribution -> the module it is imported as, where the names differ
 MODULES = {"tomli-w": "tomli_w", "pytest": "pytest", "libcosimpy": "libcosimpy.CosimExecution"}
+# distribution -> how it loads, where that is not an import: tbb is a library only (libtbb.so.12),
+# which ecospy's library needs loaded first
+LOADERS = {"tbb": lambda: ctypes.CDLL(str(TBB)), "ecospy": load_ecospy}
 
 
 def test_every_dependency_is_pinned_exactly():
@@ -25,7 +30,10 @@ def test_every_dependency_is_pinned_exactly():
 @pytest.mark.parametrize("distribution", sorted(PINS))
 def test_each_pinned_dependency_is_installed_at_its_pin_and_imports(distribution):
     assert metadata.version(distribution) == PINS[distribution]
-    importlib.import_module(MODULES.get(distribution, distribution))
+    if distribution in LOADERS:
+        LOADERS[distribution]()
+    else:
+        importlib.import_module(MODULES.get(distribution, distribution))
 
 
 def test_the_exudyn_build_the_plant_uses_loads():
