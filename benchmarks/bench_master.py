@@ -6,8 +6,10 @@ Two systems, each one SSP directory that all three masters read:
 - vehicle: the SSP a cosim run writes (scenarios/flat.toml): the plant and controller FMUs, 48
   outputs, 28 connections, the scenario bound as a String parameter.
 
-Each figure is the median over interleaved repeats of the wall time per macro step of the stepping
-loop alone (set-up and initialization excluded):
+Each figure is the median over interleaved repeats of the time per macro step of the stepping loop
+alone (set-up and initialization excluded), in wall time and in CPU time of the whole process (all
+its threads: Ecos steps on TBB threads); on a shared machine the CPU time moves less with the
+other processes' load:
 - ours, Jacobi and Gauss-Seidel, writing every output to trajectory.csv as a run does;
 - libcosim (libcosimpy), its fixed-step (Jacobi) algorithm, with a last-value observer (which reads
   every variable each step, as our trajectory does) and with none;
@@ -15,7 +17,9 @@ loop alone (set-up and initialization excluded):
   threads, with no observer;
 - the floor: the FMI calls of each step (set the connected inputs, doStep, get every output, per
   FMU; the outputs copied to the inputs in Jacobi order) in a bare loop, statuses unchecked: what
-  the FMUs themselves cost. A master's own overhead is its time above the floor.
+  the FMUs themselves cost. A master's own overhead is its time above the floor. (Ecos reads only
+  the connected outputs, and can come out below it.)
+All are timed from the end of the first step (libcosim initializes in it) to the last.
 
 Run: .venv/bin/python benchmarks/bench_master.py [--steps N] [--vehicle-steps N] [--repeats R]
 """
@@ -63,46 +67,55 @@ def vehicle_ssp(ssp_dir: Path, n_steps: int) -> Path:
                              step_size=STEP)
 
 
-def ours(ssp: Path, out_dir: Path, n_steps: int, algorithm: str) -> float:
-    """Seconds per step from the initial row to the last."""
+def now() -> tuple[float, float]:
+    return time.perf_counter(), time.process_time()
+
+
+def per_step(start: tuple[float, float], end: tuple[float, float], n_steps: int) -> tuple[float, float]:
+    """Wall and CPU seconds per step between two `now()`."""
+    return (end[0] - start[0]) / n_steps, (end[1] - start[1]) / n_steps
+
+
+def ours(ssp: Path, out_dir: Path, n_steps: int, algorithm: str) -> tuple[float, float]:
+    """From the end of the first step to the last, as for the peers (whose first step initializes)."""
     stamps = []
 
     class Stamps(Observer):  # told of the initial row and of every step
         def step_complete(self, t, values):
-            stamps.append(time.perf_counter())
+            stamps.append(now())
 
     summary = simulate_ssp(ssp, algorithm=algorithm, out_dir=out_dir, observers=(Stamps(),))
     assert summary["outcome"] == "completed" and len(stamps) == n_steps + 1, summary
-    return (stamps[-1] - stamps[0]) / n_steps
+    return per_step(stamps[1], stamps[-1], n_steps - 1)
 
 
-def libcosim(ssp: Path, n_steps: int, observe: bool) -> float:
+def libcosim(ssp: Path, n_steps: int, observe: bool) -> tuple[float, float]:
     execution = CosimExecution.from_ssp_file(str(ssp))
     if observe:
         observer = CosimObserver.create_last_value()
         execution.add_observer(observer)
     assert execution.step(1)  # initialization happens in the first step
-    start = time.perf_counter()
+    start = now()
     assert execution.step(n_steps - 1)
-    elapsed = time.perf_counter() - start
+    end = now()
     del execution
-    return elapsed / (n_steps - 1)
+    return per_step(start, end, n_steps - 1)
 
 
-def ecos(ssp: Path, n_steps: int) -> float:
+def ecos(ssp: Path, n_steps: int) -> tuple[float, float]:
     simulation = ecos_simulation(ssp)
     try:
         simulation.step(1)
-        start = time.perf_counter()
+        start = now()
         simulation.step(n_steps - 1)
-        elapsed = time.perf_counter() - start
+        end = now()
         simulation.terminate()
     finally:
         simulation.free()
-    return elapsed / (n_steps - 1)
+    return per_step(start, end, n_steps - 1)
 
 
-def floor(ssp: Path, unzip_root: Path, n_steps: int) -> float:
+def floor(ssp: Path, unzip_root: Path, n_steps: int) -> tuple[float, float]:
     """The FMI calls of the system's steps in Jacobi order, loaded and initialized as our master does
     (its Slave and connections), issued in a bare loop."""
     system = read_ssp(ssp)
@@ -128,8 +141,10 @@ def floor(ssp: Path, unzip_root: Path, n_steps: int) -> float:
         for get, vrs, n, values in gets:
             get(component, vrs, n, values)
     t = system.start_time
-    start = time.perf_counter()
-    for _ in range(n_steps):
+    start = None
+    for n in range(n_steps):
+        if n == 1:  # timed from the end of the first step, as the masters are
+            start = now()
         for source, i, target, j in routes:
             target[j] = source[i]
         for component, sets, do_step, _ in calls:
@@ -141,10 +156,10 @@ def floor(ssp: Path, unzip_root: Path, n_steps: int) -> float:
             for get, vrs, n, values in gets:
                 get(component, vrs, n, values)
         t += STEP
-    elapsed = time.perf_counter() - start
+    end = now()
     for slave in slaves.values():
         slave.close()
-    return elapsed / n_steps
+    return per_step(start, end, n_steps - 1)
 
 
 def main() -> None:
@@ -168,27 +183,25 @@ def main() -> None:
             "Ecos, no observer": lambda ssp, n, i: ecos(ssp, n),
             FLOOR: lambda ssp, n, i: floor(ssp, tmp / f"floor{i}", n),
         }
-        samples = {(system, name): [] for system in systems for name in runs}
+        samples = {(system, name): [] for system in systems for name in runs}  # (wall, CPU) [us] per step
         for i in range(args.repeats):  # interleaved, so that machine load falls on all alike
             for system, (ssp, n_steps) in systems.items():
                 for name, run in runs.items():
-                    samples[system, name].append(run(ssp, n_steps, f"{system}-{i}") * 1e6)
+                    samples[system, name].append([t * 1e6 for t in run(ssp, n_steps, f"{system}-{i}")])
     print(f"macro steps of {STEP} s, median of {args.repeats} interleaved repeats, load {os.getloadavg()[0]:.1f}")
     for system, (_, n_steps) in systems.items():
-        medians = {name: statistics.median(samples[system, name]) for name in runs}
-        base = medians[FLOOR]
-        print(f"\n{system}, {n_steps} steps")
-        print(f"{'':46s} {'us/step':>9s} {'min':>8s} {'max':>8s} {'above floor':>12s}")
+        print(f"\n{system}, {n_steps} steps; us per step")
+        print(f"{'':46s} {'wall':>8s} {'min':>8s} {'max':>8s} {'CPU':>8s} {'min':>8s} {'CPU above floor':>16s}")
+        cpu = {name: statistics.median(c for _, c in samples[system, name]) for name in runs}
         for name in runs:
-            values = samples[system, name]
-            print(f"{name:46s} {medians[name]:9.1f} {min(values):8.1f} {max(values):8.1f} "
-                  f"{medians[name] - base:12.1f}")
-        ours_jacobi = medians["ours, jacobi (trajectory.csv written)"]
-        for peer in ("libcosim, last-value observer", "Ecos, no observer"):
-            above = medians[peer] - base
-            print(f"ratio ours (Jacobi) / {peer}: per step {ours_jacobi / medians[peer]:.2f}, above the floor "
-                  + (f"{(ours_jacobi - base) / above:.2f}" if above > 0 else "n/a (the peer is below the floor)"))
-
+            walls, cpus = zip(*samples[system, name])
+            print(f"{name:46s} {statistics.median(walls):8.1f} {min(walls):8.1f} {max(walls):8.1f} "
+                  f"{cpu[name]:8.1f} {min(cpus):8.1f} {cpu[name] - cpu[FLOOR]:16.1f}")
+        ours_jacobi = cpu["ours, jacobi (trajectory.csv written)"]
+        for peer in ("libcosim, last-value observer", "libcosim, no observer", "Ecos, no observer"):
+            above = cpu[peer] - cpu[FLOOR]
+            print(f"CPU ratio ours (Jacobi) / {peer}: per step {ours_jacobi / cpu[peer]:.2f}, above the floor "
+                  + (f"{(ours_jacobi - cpu[FLOOR]) / above:.2f}" if above > 0 else "n/a (the peer is below the floor)"))
 
 if __name__ == "__main__":
     main()
