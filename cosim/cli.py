@@ -9,8 +9,10 @@ from collections.abc import Sequence
 
 from interface.config import ConfigError
 
+from .master.interrupts import Interrupted, stopped_by_signals
 from .master import CosimError
 from .master.cli import EXIT_FAULT
+from .master.outdir import OutputError
 
 # name -> (module, the function that adds its parser, one line of help)
 COMMANDS = {
@@ -34,7 +36,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             commands.add_parser(name, help=help_text)
     args = parser.parse_args(argv)
     try:
-        return args.handler(args)
-    except (ConfigError, CosimError) as error:
+        with stopped_by_signals():
+            return args.handler(args)
+    except (ConfigError, CosimError, OutputError) as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_FAULT
+    except Interrupted as interrupt:  # 130 or 143, as a shell reports a process its signal ended
+        print(f"{interrupt}" + (f": {interrupt.note}" if interrupt.note else ""), file=sys.stderr)
+        return interrupt.exit_code

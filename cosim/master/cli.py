@@ -9,8 +9,11 @@ import sys
 from .algorithm import ALGORITHMS
 from .errors import CosimError
 from .execution import simulate_ssp
+from .outdir import OwnedFolder
 
 EXIT_OK, EXIT_FAULT = 0, 2
+# What a simulate run writes: an earlier run's are refused, or removed with --overwrite.
+SIMULATE_FILES = ("trajectory.csv", "summary.json")
 
 
 def add_simulate_command(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -21,6 +24,8 @@ def add_simulate_command(subparsers: argparse._SubParsersAction) -> argparse.Arg
     parser.add_argument("--step", type=float, help="macro step [s] (default: the DefaultExperiment's)")
     parser.add_argument("--algorithm", choices=ALGORITHMS, default="jacobi")
     parser.add_argument("--out", required=True, help="output folder for trajectory.csv and summary.json")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the files of an earlier run in --out (without it such a folder is refused)")
     parser.add_argument("--fmu", action="append", default=[], metavar="NAME=PATH",
                         help="use the FMU at PATH for component NAME (repeatable)")
     parser.set_defaults(handler=main_simulate)
@@ -41,9 +46,10 @@ def parse_fmu_overrides(pairs: list[str]) -> dict[str, str]:
 def main_simulate(args: argparse.Namespace) -> int:
     try:
         overrides = parse_fmu_overrides(args.fmu)
-        summary = simulate_ssp(args.ssp_dir, stop_time=args.stop_time, step_size=args.step,
-                               algorithm=args.algorithm, out_dir=args.out, fmu_overrides=overrides,
-                               progress=sys.stderr.isatty())
+        with OwnedFolder(args.out, SIMULATE_FILES, args.overwrite):
+            summary = simulate_ssp(args.ssp_dir, stop_time=args.stop_time, step_size=args.step,
+                                   algorithm=args.algorithm, out_dir=args.out, fmu_overrides=overrides,
+                                   progress=sys.stderr.isatty())
     except CosimError as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_FAULT
