@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import os
+import shutil
 import tempfile
 import zipfile
 from collections.abc import Iterable
@@ -40,11 +41,12 @@ DIGEST_SUFFIX = ".sources"
 # packages are installed. Every FMU carries all of them: FMUs in one process share the first copy
 # of a package that any of them imported, and interface.resources finds the data packages
 # (vehicles, controllers) on the same path, whichever FMU they came from.
-PROJECT_FILES = ("fmu/fmu_ports.py", "interface", "plant", "controller", "controllers", "vehicles")
+PROJECT_FILES = ("interface", "plant", "controller", "controllers", "vehicles")
 # The FMUs, one per variant of interface/variants.py: name -> the slave script it is built from.
 PROJECT_FMUS = {variant.fmu: variant.script for variant in VARIANTS}
-# Slave scripts that build on another one, which must travel with them.
-SCRIPT_IMPORTS = {"plant_fine_fmu.py": ("fmu/plant_fmu.py",), "baseline_fmu.py": ("fmu/controller_fmu.py",)}
+# The `fmu` package as every FMU built here carries it (build_fmu adds it): the slave scripts, which
+# import fmu.fmu_ports and each other as package modules, without the build tooling.
+FMU_PACKAGE_FILES = ("__init__.py", "fmu_ports.py", *PROJECT_FMUS.values())
 
 
 class FmuBuildError(RuntimeError):
@@ -58,28 +60,22 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT_DIR, names: Iterable[str] | Non
     for name in names or PROJECT_FMUS:
         if name not in PROJECT_FMUS:
             raise FmuBuildError(f"unknown FMU {name!r} (known: {', '.join(PROJECT_FMUS)})")
-        script = PROJECT_FMUS[name]
-        built[name] = build_fmu(FMU_SOURCES / script, out_dir / f"{name}.fmu",
-                                [_project_path(p) for p in PROJECT_FILES + SCRIPT_IMPORTS.get(script, ())])
+        built[name] = build_fmu(FMU_SOURCES / PROJECT_FMUS[name], out_dir / f"{name}.fmu",
+                                [package_dir(package) for package in PROJECT_FILES])
     return built
-
-
-def _project_path(name: str) -> Path:
-    """A package folder ("plant") or a file in one ("fmu/fmu_ports.py"), wherever it is installed."""
-    package, _, rest = name.partition("/")
-    return package_dir(package) / rest if rest else package_dir(package)
 
 
 def build_fmu(script: str | Path, fmu_path: str | Path, project_files: Iterable[str | Path] = (),
               reuse: bool = True) -> Path:
-    """Build the pythonfmu `script` (with `project_files`: files or package folders) into
-    `fmu_path`, unless an FMU built from identical sources is already there."""
+    """Build the pythonfmu `script` (with the `fmu` package and `project_files`: files or package
+    folders) into `fmu_path`, unless an FMU built from identical sources is already there."""
     script, fmu_path = Path(script), Path(fmu_path)
+    package = [FMU_SOURCES / name for name in FMU_PACKAGE_FILES]
     project_files = [Path(p) for p in project_files]
-    for path in [script, *project_files]:
+    for path in [script, *package, *project_files]:
         if not path.exists():
             raise FmuBuildError(f"{script.name}: source {path} does not exist")
-    digest = sources_digest([script, *project_files])
+    digest = sources_digest([script, *package, *project_files])
     digest_file = fmu_path.with_name(fmu_path.name + DIGEST_SUFFIX)
     if reuse and fmu_path.is_file() and digest_file.is_file() and digest_file.read_text() == digest:
         return fmu_path
@@ -87,8 +83,12 @@ def build_fmu(script: str | Path, fmu_path: str | Path, project_files: Iterable[
     # Build beside the target and rename, so that a concurrent reader never sees half an FMU.
     with tempfile.TemporaryDirectory(dir=fmu_path.parent, prefix=".build-") as tmp:
         staged = Path(tmp) / fmu_path.name
+        package_copy = Path(tmp) / FMU_SOURCES.name  # bundled as resources/fmu/
+        package_copy.mkdir()
+        for path in package:
+            shutil.copy2(path, package_copy)
         try:
-            FmuBuilder.build_FMU(script, dest=staged, project_files=project_files)
+            FmuBuilder.build_FMU(script, dest=staged, project_files=[package_copy, *project_files])
         except Exception as error:  # pythonfmu reports import and class errors in many forms
             raise FmuBuildError(f"{script.name}: pythonfmu could not build it: {error}") from error
         add_initial_unknowns(staged)

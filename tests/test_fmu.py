@@ -18,7 +18,7 @@ from pythonfmu import FmuBuilder
 from cosim.master import simulate_ssp
 from cosim.master.trajectory import read_trajectory
 from fmu.build import PROJECT_FMUS, build_fmu
-from fmus.catalog import PORTS, SOURCES, build_test_fmus
+from fmus.catalog import SOURCES
 from interface.config import REPO_ROOT
 from systems import FLAT, plant_controller_ssp
 from interface.signals import (COMMANDS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS,
@@ -34,21 +34,20 @@ PARAMETERS["PlantFine"], PARAMETERS["BaselineController"] = PARAMETERS["Plant"],
 
 
 def test_raw_pythonfmu_output_fails_validation_and_ours_passes(tmp_path):
-    build_test_fmus(tmp_path)  # puts fmu_ports where the builder can import it
-    raw = FmuBuilder.build_FMU(SOURCES / "integrator.py", dest=tmp_path / "raw.fmu", project_files=[PORTS])
+    raw = FmuBuilder.build_FMU(SOURCES / "integrator.py", dest=tmp_path / "raw.fmu")
     assert any("InitialUnknowns" in problem for problem in validate_fmu(str(raw)))
-    ours = build_fmu(SOURCES / "integrator.py", tmp_path / "ours.fmu", [PORTS])
+    ours = build_fmu(SOURCES / "integrator.py", tmp_path / "ours.fmu")
     assert validate_fmu(str(ours)) == []
 
 
 def test_a_build_is_reused_until_a_source_changes(tmp_path):
     script = tmp_path / "integrator.py"
     shutil.copy(SOURCES / "integrator.py", script)
-    fmu_path = build_fmu(script, tmp_path / "out" / "Integrator.fmu", [PORTS])
+    fmu_path = build_fmu(script, tmp_path / "out" / "Integrator.fmu")
     built = fmu_path.stat().st_mtime_ns
-    assert build_fmu(script, fmu_path, [PORTS]).stat().st_mtime_ns == built
+    assert build_fmu(script, fmu_path).stat().st_mtime_ns == built
     script.write_text(script.read_text().replace('description = "', 'description = "changed: '))
-    assert build_fmu(script, fmu_path, [PORTS]).stat().st_mtime_ns != built
+    assert build_fmu(script, fmu_path).stat().st_mtime_ns != built
     assert "changed: " in zipfile.ZipFile(fmu_path).read("modelDescription.xml").decode()
 
 
@@ -64,7 +63,8 @@ def test_project_fmus_validate_and_expose_exactly_the_signal_interface(project_f
     assert {v.name for v in variables if v.causality == "parameter"} == PARAMETERS[name]
     # the project packages travel inside, so the FMU runs away from this repository
     files = zipfile.ZipFile(path).namelist()
-    assert "resources/interface/signals.py" in files and "resources/vehicles/reference.toml" in files
+    assert {"resources/interface/signals.py", "resources/vehicles/reference.toml", "resources/fmu/__init__.py",
+            "resources/fmu/fmu_ports.py", f"resources/fmu/{PROJECT_FMUS[name]}"} <= set(files)
 
 
 def test_plant_fmu_runs_alone_in_fmpy_and_stands_on_its_wheels(project_fmus):
@@ -145,15 +145,16 @@ HIDE_REPOSITORY_AND_RUN = """
 import sys
 sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
 sys.path[:] = [p for p in sys.path if not p.startswith(sys.argv[1]) or "site-packages" in p]
-try:
-    import interface
-    raise SystemExit("the repository is still importable")
-except ImportError:
-    pass
+for package in ("interface", "fmu"):
+    try:
+        __import__(package)
+        raise SystemExit(f"the repository's {package} is still importable")
+    except ImportError:
+        pass
 import fmpy
 result = fmpy.simulate_fmu(sys.argv[2], stop_time=0.1, step_size=0.01, output_interval=0.01,
                            start_values={"scenario": open(sys.argv[3]).read()}, output=[sys.argv[4]])
-print(result[-1][sys.argv[4]], sys.modules["interface"].__file__)
+print(result[-1][sys.argv[4]], sys.modules["interface"].__file__, sys.modules["fmu.fmu_ports"].__file__)
 """
 
 
@@ -163,9 +164,10 @@ def test_fmus_run_where_the_repository_cannot_be_imported(project_fmus, tmp_path
     result = subprocess.run([sys.executable, "-c", HIDE_REPOSITORY_AND_RUN, str(REPO_ROOT), str(project_fmus[name]),
                              str(FLAT), output], capture_output=True, text=True, cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
-    value, interface_file = result.stdout.split()
+    value, *files = result.stdout.split()
     assert np.isfinite(float(value))
-    assert "/resources/interface/" in interface_file and not interface_file.startswith(str(REPO_ROOT))
+    for file, bundled in zip(files, ("/resources/interface/", "/resources/fmu/")):
+        assert bundled in file and not file.startswith(str(REPO_ROOT))
 
 
 REPEATED_INSTANCES = """
@@ -210,7 +212,7 @@ import sys
 import fmpy
 result = fmpy.simulate_fmu(sys.argv[1], stop_time=1.0, step_size=0.01, output_interval=0.01,
                            start_values={"scenario": open(sys.argv[2]).read()})
-import fmu_ports  # the copy the FMU imported
+from fmu import fmu_ports  # the copy the FMU imported
 print(len(result), len(fmu_ports.loaded_fmu_libraries()))
 """
 
@@ -252,26 +254,42 @@ def test_no_fmu_library_touches_freed_memory_at_exit(project_fmus, tmp_path):
     assert [r for r in reports if r.startswith("Invalid") and "/binaries/linux64/" in r] == []
 
 
-def test_the_kept_accessors_give_what_pythonfmu_gives_and_keep_its_type_check(monkeypatch, request):
-    monkeypatch.syspath_prepend(str(REPO_ROOT / "fmu"))
-    imported_here = [module for module in ("controller_fmu", "fmu_ports") if module not in sys.modules]
-    # FMUs loaded later in the session import their own bundled copies
-    request.addfinalizer(lambda: [sys.modules.pop(module, None) for module in imported_here])
-    from pythonfmu import Fmi2Slave, Integer, Real
+def test_the_kept_accessors_give_what_pythonfmu_gives_and_keep_its_type_check():
+    from pythonfmu import Fmi2Slave
 
-    from controller_fmu import Controller
+    from fmu.controller_fmu import Controller
+    from fmu.plant_fmu import Plant
 
-    slave = Controller(instance_name="accessors", resources=str(REPO_ROOT))
-    reals = [vr for vr, v in slave.vars.items() if isinstance(v, Real) and v.getter is not None]
-    integers = [vr for vr, v in slave.vars.items() if isinstance(v, Integer)]
-    inputs = [vr for vr, v in slave.vars.items() if isinstance(v, Real) and v.setter is not None]
-    assert reals and integers and inputs
-    for _ in range(2):  # the first call checks and keeps, the second uses what it kept
-        slave.set_real(inputs, [0.5 + i for i in range(len(inputs))])
-        assert slave.get_real(reals) == Fmi2Slave.get_real(slave, reals)
-        assert slave.get_integer(integers) == Fmi2Slave.get_integer(slave, integers)
-    assert [slave.vars[vr].getter() for vr in inputs] == [0.5 + i for i in range(len(inputs))]
+    slave = Plant(instance_name="accessors", resources=str(REPO_ROOT))
+    by_name = {v.name: vr for vr, v in slave.vars.items()}
+    inputs, outputs = ([by_name[s.name] for s in signals] for signals in (PLANT_INPUTS, PLANT_OUTPUTS))
+    parameter = by_name["solver_step_size"]
+    for step in range(3):  # the first call checks and keeps, the others use what it kept
+        commands = [0.5 * step + i for i in range(len(inputs))]
+        slave.set_real(inputs, commands)
+        assert slave.get_real(inputs) == commands == [slave.inputs[s.name] for s in PLANT_INPUTS]
+        slave.outputs.store({s.name: np.float64(step + i) for i, s in enumerate(PLANT_OUTPUTS)})
+        measured = slave.get_real(outputs)
+        assert measured == [float(step + i) for i in range(len(outputs))]
+        assert all(type(value) is float for value in measured)
+        for mixed in ([outputs[3], parameter], [inputs[0], outputs[0]]):  # not all of one SignalValues
+            assert slave.get_real(mixed) == Fmi2Slave.get_real(slave, mixed)
+    assert slave.get_real([]) == []
+    with pytest.raises(KeyError, match="fn_6"):
+        slave.outputs.store({s.name: 1.0 for s in PLANT_OUTPUTS if s.name != "fn_6"})
+    with pytest.raises(TypeError):  # an output has no setter: pythonfmu's check refuses the list
+        slave.set_real(outputs[:2], [1.0, 2.0])
+
+    controller = Controller(instance_name="accessors", resources=str(REPO_ROOT))
+    by_name = {v.name: vr for vr, v in controller.vars.items()}
+    integers, reals = [by_name["mode"], by_name["stage"]], [by_name["H_1"], by_name["wheel_torque_1"]]
+    controller.outputs.store({**{s.name: 0.25 for s in CONTROLLER_OUTPUTS}, "mode": 2.0, "stage": 3})
+    for _ in range(2):
+        modes = controller.get_integer(integers)
+        assert modes == Fmi2Slave.get_integer(controller, integers) == [2, 3]
+        assert all(type(value) is int for value in modes)  # FMI Integer: stored as int whatever came
+        assert controller.get_real(reals) == [0.25, 0.25]
     with pytest.raises(TypeError):
-        slave.get_real(integers[:1])
+        controller.get_real(integers[:1])
     with pytest.raises(TypeError):
-        slave.get_integer(reals[:1])
+        controller.get_integer(reals[:1])

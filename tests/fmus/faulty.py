@@ -9,11 +9,12 @@ failure (what happens in the step that ends after fail_at):
 """
 import math
 
-from fmu_ports import hold_namespace
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
 
-
-hold_namespace(globals())  # see fmu/fmu_ports.py
+# A generic FMU, free of the project's packages, with the one workaround every pythonfmu 0.7.0
+# script needs (fmu/fmu_ports.py, hold_namespace): its library releases a reference to this
+# namespace per instance after running this code again in it, so the code takes one each time.
+globals().setdefault("_held_namespaces", []).append(globals())
 
 
 class Faulty(Fmi2Slave):

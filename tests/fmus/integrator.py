@@ -4,11 +4,12 @@ Two of them, gains +1 and -1, wired output to input make a harmonic oscillator w
 co-simulated trajectory is known exactly for either ordering of the master.
 Also counts its steps (an Integer output) so Integer exchange is exercised.
 """
-from fmu_ports import hold_namespace
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 
-
-hold_namespace(globals())  # see fmu/fmu_ports.py
+# A generic FMU, free of the project's packages, with the one workaround every pythonfmu 0.7.0
+# script needs (fmu/fmu_ports.py, hold_namespace): its library releases a reference to this
+# namespace per instance after running this code again in it, so the code takes one each time.
+globals().setdefault("_held_namespaces", []).append(globals())
 
 
 class Integrator(Fmi2Slave):
