@@ -57,17 +57,18 @@ class _Realign(Observer):
         self.on_row = on_row
         self.pending: tuple[float, dict[str, float]] | None = None
         self.last_controller: dict[str, float] = {}
-        self._names: dict[str, tuple[bool, str]] = {}  # column -> (a controller's?, plain name)
+
+    def simulation_initialized(self, columns, t, values):
+        # each component's plain names, and their columns' places in a row
+        split = [column.split(".", 1) for column in columns]
+        self._plant = [(name, i) for i, (component, name) in enumerate(split) if component != "controller"]
+        self._controller = [(name, i) for i, (component, name) in enumerate(split) if component == "controller"]
+        self.step_complete(t, values)
 
     def step_complete(self, t: float, values: Mapping[str, float]) -> None:
-        plant, controller = {}, {}
-        names = self._names
-        for column, value in values.items():
-            if column not in names:
-                component, name = column.split(".", 1)
-                names[column] = (component == "controller", name)
-            of_controller, name = names[column]
-            (controller if of_controller else plant)[name] = value
+        row = list(values.values())
+        plant = {name: row[i] for name, i in self._plant}
+        controller = {name: row[i] for name, i in self._controller}
         self.last_controller = controller
         if self.pending is not None:
             pending_t, pending_plant = self.pending

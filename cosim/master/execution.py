@@ -21,6 +21,7 @@ import shutil
 import tempfile
 import time
 from collections.abc import Callable, Mapping
+from itertools import chain
 from pathlib import Path
 from typing import Any
 
@@ -138,7 +139,7 @@ class Execution:
                 summary["real_time_factor"] = (summary["sim_time"] - summary["start_time"]) / summary["wall_time"]
 
     def _row(self, columns: list[str]) -> dict[str, float]:
-        return dict(zip(columns, (v for slave in self.slaves.values() for v in slave.output_values())))
+        return dict(zip(columns, chain.from_iterable([slave.output_values() for slave in self.slaves.values()])))
 
     def _should_stop(self, sim_time: float, values: Mapping[str, float]) -> bool:
         return any(condition(sim_time, values) for condition in self.stop_conditions)

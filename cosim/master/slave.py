@@ -112,6 +112,7 @@ class Slave:
                     values = (ctype * len(chosen))()
                     buffers[type_name] = (chosen, vrs, values, np.ctypeslib.as_array(values))
         self.column_names = [n for names, *_ in self.out.values() for n in names]
+        self._views = [view for *_, view in self.out.values()]
 
     def read_outputs(self, sim_time: float) -> None:
         for type_name, (names, vrs, values, view) in self.out.items():
@@ -137,7 +138,9 @@ class Slave:
             self._fail(sim_time, f"fmi2DoStep returned {_status_name(status)}", status)
 
     def output_values(self) -> list:
-        return [value for *_, view in self.out.values() for value in view.tolist()]
+        """Every output's value, in the order of column_names."""
+        views = self._views
+        return views[0].tolist() if len(views) == 1 else [v for view in views for v in view.tolist()]
 
     def set_parameters(self, parameters: Mapping[str, tuple[str, str]]) -> None:
         for name, (type_name, text) in parameters.items():
