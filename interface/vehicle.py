@@ -9,6 +9,10 @@ from .config import DEFAULT_VEHICLE, ConfigError, check_range, load_toml, merge_
 
 SECTIONS = ("vehicle", "sensors", "solver")
 INTEGRATORS = ("GeneralizedAlpha", "ExplicitMidpoint", "RK44")
+# The exchange step of every run (plant and controller exchange signals this often: the
+# controller's period, the SSP's macro step); [sensors] latency is a whole number of them.
+EXCHANGE_STEP = 0.01
+LATENCY_MAX = 0.05
 
 # Physical ranges; every key not listed here must be a finite number >= 0.
 _RANGES: dict[str, tuple[float | None, float | None]] = {
@@ -25,6 +29,7 @@ _RANGES: dict[str, tuple[float | None, float | None]] = {
     "sensors.range_3_angle_deg": (0.0, 90.0),
     "sensors.range_max": (0.1, 100.0),
     "sensors.range_dropout": (0.0, 1.0),
+    "sensors.latency": (0.0, LATENCY_MAX),
     "solver.step_size": (1e-5, 0.01),
     "solver.spectral_radius": (0.0, 1.0),
     "solver.contact_stiffness": (1e3, 1e9),
@@ -66,6 +71,11 @@ def validate_vehicle(params: Mapping[str, Mapping[str, Any]], source: str | Path
             check_range(value, low, high, source, dotted)
             if dotted in _POSITIVE and value <= 0:
                 raise ConfigError(source, dotted, f"must be > 0, got {value!r}")
+    latency = params["sensors"]["latency"]
+    steps = latency / EXCHANGE_STEP
+    if abs(steps - round(steps)) > 1e-9:
+        raise ConfigError(source, "sensors.latency",
+                          f"expected a whole multiple of the exchange step {EXCHANGE_STEP} s, got {latency!r}")
     integrator = params["solver"].get("integrator")
     if integrator not in INTEGRATORS:
         raise ConfigError(source, "solver.integrator", f"expected one of {', '.join(INTEGRATORS)}, got {integrator!r}")

@@ -12,6 +12,7 @@ from interface.signals import COMMAND_NAMES, GROUND_TRUTH_NAMES, PLANT_OUTPUTS, 
 
 from . import model as m
 from .exudyn_build import exu
+from .latency import SensorDelay
 from .terrain import Profile
 
 # A coordinate beyond this [m or rad], or the base moving faster than this [m/s] (the vehicle
@@ -106,6 +107,7 @@ class Plant:
                                       np.cos(angles).tolist(), (-np.sin(angles)).tolist()))
         self._rng = np.random.default_rng(sensors["seed"])
         self._step = solver["step_size"]
+        self._sensor_delay = SensorDelay(sensors["latency"], self._step, scenario.source)
 
         self._container = exu.SystemContainer()
         self._mbs = self._container.AddSystem()
@@ -120,7 +122,7 @@ class Plant:
         self._commands = np.zeros(len(COMMAND_NAMES))
         self._steps_done = 0
         self._closed = False
-        self._outputs = self._measure()
+        self._outputs = self._delay_sensors(self._measure())
 
     # -- the step interface -------------------------------------------------------------
     @property
@@ -155,7 +157,7 @@ class Plant:
                 raise PlantError(f"solver diverged between t = {start_time:.4f} s and {end_time:.4f} s")
             self._rescue(start_state, start_time, end_time)
         self._steps_done += steps
-        self._outputs = self._measure()
+        self._outputs = self._delay_sensors(self._measure())
 
     @property
     def body_contact_on(self) -> bool:
@@ -297,6 +299,13 @@ class Plant:
 
     def _coordinates(self) -> np.ndarray:
         return np.asarray(self._mbs.systemData.GetODE2Coordinates())
+
+    def _delay_sensors(self, measured: dict[str, float]) -> dict[str, float]:
+        """The outputs with every sensor reading as [sensors].latency ago; ground truth is now."""
+        if not self._sensor_delay.active:
+            return measured
+        sensors = self._sensor_delay.delayed(self._steps_done, {name: measured[name] for name in SENSOR_NAMES})
+        return {**measured, **sensors}
 
     def _measure(self) -> dict[str, float]:
         """Every output at the current state; noise and dropout drawn once per sample. Also

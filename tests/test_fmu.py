@@ -20,7 +20,7 @@ from cosim.trajectory import read_trajectory
 from fmu.build import PROJECT_FMUS, build_fmu, build_fmus
 from fmu.project_ssp import write_project_ssp
 from fmus.catalog import PORTS, SOURCES, build_test_fmus
-from interface.config import REPO_ROOT
+from interface.config import REPO_ROOT, parse_toml
 from interface.signals import (COMMANDS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS,
                                SENSORS)
 from interface.vehicle import load_vehicle
@@ -112,8 +112,9 @@ def test_controller_fmu_runs_alone_in_fmpy_and_stays_nominal_on_flat_readings(pr
             assert np.all(np.isfinite(result[command.name])), (name, command.name)
 
 
-def plant_controller_ssp(project_fmus, ssp_dir, plant="Plant", controller="Controller"):
-    return write_project_ssp(ssp_dir, FLAT.read_text(), plant, controller, fmu_dir=project_fmus.out_dir, stop_time=1.0)
+def plant_controller_ssp(project_fmus, ssp_dir, plant="Plant", controller="Controller", scenario_text=None):
+    return write_project_ssp(ssp_dir, scenario_text or FLAT.read_text(), plant, controller,
+                             fmu_dir=project_fmus.out_dir, stop_time=1.0)
 
 
 def test_plant_and_controller_fmus_drive_under_the_master(project_fmus, tmp_path):
@@ -137,14 +138,17 @@ def test_the_variants_swap_in_by_fmu_override(project_fmus, tmp_path, swap):
     assert summary["components"][next(iter(swap))] == str(next(iter(overrides.values())))
 
 
-def test_gauss_seidel_through_the_fmus_equals_the_in_process_loop(project_fmus, tmp_path):
+@pytest.mark.parametrize("sensors", ["", "[sensors]\nlatency = 0.02\n"], ids=["no latency", "20 ms latency"])
+def test_gauss_seidel_through_the_fmus_equals_the_in_process_loop(project_fmus, tmp_path, sensors):
     """Controller first, then plant, each macro step: the order of cosim.standalone's loop. The FMU
-    layer must change nothing: every plant output agrees exactly."""
+    layer must change nothing: every plant output agrees exactly (with a sensor latency too: the
+    FMU's plant reads it from the same scenario)."""
     from controller import Controller, load_settings
     from cosim.standalone import simulate_standalone
-    from interface.scenario import load_scenario
+    from interface.scenario import scenario_from_dict
 
-    scenario = load_scenario(FLAT)
+    text = FLAT.read_text() + sensors
+    scenario = scenario_from_dict(parse_toml(text, FLAT), source=FLAT)
     settings = load_settings(scenario.params, scenario.speed, overrides=scenario.controller,
                              overrides_source=scenario.source)
     direct = []
@@ -154,7 +158,7 @@ def test_gauss_seidel_through_the_fmus_equals_the_in_process_loop(project_fmus, 
         return t >= 1.0 - 1e-9
 
     simulate_standalone(scenario, Controller(settings), 0.01, keep)
-    ssp = plant_controller_ssp(project_fmus, tmp_path / "ssp")
+    ssp = plant_controller_ssp(project_fmus, tmp_path / "ssp", scenario_text=text)
     assert simulate_ssp(ssp, algorithm="gauss-seidel", out_dir=tmp_path / "run")["outcome"] == "completed"
     rows = read_trajectory(tmp_path / "run" / "trajectory.csv")
     direct = np.array(direct)

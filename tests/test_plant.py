@@ -14,7 +14,7 @@ import pytest
 
 from interface.config import REPO_ROOT, ConfigError
 from interface.scenario import scenario_from_dict
-from interface.signals import COMMAND_NAMES, PLANT_OUTPUTS
+from interface.signals import COMMAND_NAMES, GROUND_TRUTH_NAMES, PLANT_OUTPUTS, SENSOR_NAMES
 from plant import Plant
 
 DT = 0.01
@@ -24,13 +24,15 @@ NORMAL_FORCES = [n for n in (s.name for s in PLANT_OUTPUTS) if n.startswith("fn_
 FORCE_EXT_FRONT, FORCE_EXT_REAR, TORQUE_BEND = COMMAND_NAMES[6:9]
 
 
-def scenario(friction=0.5, obstacles=(), solver=None, vehicle=None, profile=None):
+def scenario(friction=0.5, obstacles=(), solver=None, vehicle=None, profile=None, sensors=None):
     data = {"name": "plant test", "end_time": 10.0, "goal_x": 3.0,
             "terrain": {"friction": friction, "obstacles": list(obstacles)}}
     if solver:
         data["solver"] = solver
     if vehicle:
         data["vehicle"] = vehicle
+    if sensors:
+        data["sensors"] = sensors
     result = scenario_from_dict(data)
     if profile is not None:  # terrain the scenario files do not allow (no flat start)
         result = dataclasses.replace(result, profile=np.asarray(profile, dtype=float))
@@ -314,6 +316,47 @@ def test_sensor_noise_and_dropout_follow_the_seed():
     assert 0.005 < deviation.std() < 0.015
     # ground truth carries no noise
     assert first[:, names.index("x")] == pytest.approx(clean[:, names.index("x")], abs=1e-9)
+
+
+def test_a_step_input_reaches_the_sensors_exactly_the_latency_later_and_the_ground_truth_at_once():
+    """Bend torque and rear wheel torque switched on at t = 0.1 s, with and without 30 ms of
+    sensor latency: the delayed plant's sensors are the undelayed ones of three exchange steps
+    before (the reading at rest before that), its ground truth is the undelayed one now."""
+    latency_steps, switch_on = 3, 10
+
+    def record(sensors):
+        plant = Plant(scenario(sensors=sensors))
+        rows = [plant.outputs()]
+        for k in range(40):
+            if k == switch_on:
+                plant.set_inputs({TORQUE_BEND: 150.0, WHEEL_TORQUES[4]: 20.0, WHEEL_TORQUES[5]: 20.0})
+            plant.advance(DT)
+            rows.append(plant.outputs())
+        plant.close()
+        return (np.array([[row[n] for n in SENSOR_NAMES] for row in rows]),
+                np.array([[row[n] for n in GROUND_TRUTH_NAMES] for row in rows]))
+
+    sensors_now, truth_now = record({})
+    sensors_late, truth_late = record({"latency": latency_steps * DT})
+    np.testing.assert_array_equal(truth_late, truth_now)
+    np.testing.assert_array_equal(sensors_late[latency_steps:], sensors_now[:-latency_steps])
+    np.testing.assert_array_equal(sensors_late[:latency_steps + 1], np.repeat(sensors_now[:1], latency_steps + 1, 0))
+    # the step: the bend rate leaves rest at the first sample after the switch, and the delayed
+    # one exactly three samples later
+    bend_rate = SENSOR_NAMES.index("bend_rate")
+
+    def moves_from(column):
+        return int(np.flatnonzero(np.abs(column) > 0.05)[0])
+
+    assert moves_from(sensors_now[:, bend_rate]) == switch_on + 1
+    assert moves_from(sensors_late[:, bend_rate]) == switch_on + 1 + latency_steps
+
+
+def test_a_latency_that_the_exchange_step_does_not_divide_is_refused_when_stepped():
+    plant = Plant(scenario(sensors={"latency": 0.01}))
+    with pytest.raises(ConfigError, match="sensors.latency"):
+        plant.advance(0.02)
+    plant.close()
 
 
 @pytest.mark.parametrize("integrator, step", [("ExplicitMidpoint", 2e-4), ("RK44", 5e-4)])

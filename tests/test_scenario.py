@@ -69,6 +69,11 @@ BAD = [
     ("missing key", GOOD.replace("goal_x = 4.0", ""), "goal_x", "missing required key"),
     ("start not flat", GOOD.replace("x = 2.5", "x = 1.0"), "terrain", "not on flat ground"),
     ("bad integrator", GOOD + '[solver]\nintegrator = "Euler"\n', "solver.integrator", "expected one of"),
+    ("latency between exchange steps", GOOD + "[sensors]\nlatency = 0.015\n", "sensors.latency",
+     "whole multiple of the exchange step 0.01 s"),
+    ("latency too long", GOOD + "[sensors]\nlatency = 0.06\n", "sensors.latency", "out of range"),
+    ("negative latency", GOOD + "[sensors]\nlatency = -0.01\n", "sensors.latency", "out of range"),
+    ("latency not a number", GOOD + '[sensors]\nlatency = "10 ms"\n', "sensors.latency", "expected a number"),
 ]
 
 
