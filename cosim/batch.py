@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from interface.config import REPO_ROOT, ConfigError, coerce_like, check_range, load_toml, require
-from interface.scenario import load_scenario, scenario_from_dict
+from interface.scenario import load_scenario, obstacle_end, scenario_from_dict
 from interface.vehicle import SECTIONS as VEHICLE_SECTIONS, load_vehicle
 
 from .course import DEFAULT_SETTINGS as DEFAULT_COURSE_SETTINGS, generate_course, load_course_settings
@@ -64,7 +64,7 @@ CODE_PARTS = ("interface", "plant", "controller", "controllers", "fmu", "cosim",
 TOOLING = {"batch.py", "course.py", "compare.py", "reference.py"}
 VERSIONED_PACKAGES = ("exudyn", "fmpy", "pythonfmu", "numpy", "scipy")
 # The dimension that says how big an obstacle is, for the plots.
-SIZE_OF = {"step": "height", "descent": "depth", "ditch": "width"}
+SIZE_OF = {"step": "height", "descent": "depth", "ditch": "width", "ramp": "rise"}
 
 
 @dataclass(frozen=True)
@@ -366,7 +366,7 @@ def crossing_time(trajectory: Path, obstacles: Sequence[Mapping[str, Any]], whee
     if data.size == 0:
         return None
     start_x = obstacles[0]["x"] - wheel_radius
-    end_x = obstacles[-1]["x"] + obstacles[-1].get("width", 0.0) + wheel_radius
+    end_x = obstacle_end(obstacles[-1]) + wheel_radius
     reached = np.flatnonzero(data["x_front"] >= start_x)
     left = np.flatnonzero(data["x_rear"] >= end_x)
     if not reached.size or not left.size:
@@ -597,7 +597,7 @@ def plot_batch(out: Path, records: Sequence[Mapping[str, Any]], sweep: Sweep, sw
             if missed.any():
                 ax.scatter(sizes[missed], np.zeros(missed.sum()), color=colour, marker="x", s=60,
                            label=f"{kind or 'obstacle'}: not crossed (drawn at 0)")
-        size_label = ("obstacle size [m]: step height, descent depth, ditch width"
+        size_label = ("obstacle size [m]: step height, descent depth, ditch width, ramp rise"
                       if sweep.size_key == "obstacle_size" else sweep.size_key)
         ax.set(xlabel=size_label, ylabel="time to cross [s]",
                title=f"{sweep.name}: front wheels at the obstacle to rear wheels past it")

@@ -1,5 +1,6 @@
 """Random courses ("non-deterministic relief"): from a seed, a scenario terrain of obstacles drawn
-from steps, drops, ditches and trenches, optionally with small roughness.
+from steps, drops, ditches, trenches, ramps up and down, plateaus, pits and steps on ramps,
+optionally with small roughness.
 
 The same seed and settings give the same course on every machine: every draw comes from one
 numpy Generator seeded explicitly, never from global state.
@@ -8,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,19 +19,27 @@ import numpy as np
 import tomli_w
 
 from interface.config import REPO_ROOT, ConfigError, check_range, coerce_like, load_toml, merge_overrides
-from interface.scenario import START_CLEARANCE, profile_from_obstacles, scenario_from_dict
+from interface.scenario import RAMP_MAX_DEG, START_CLEARANCE, obstacle_end, profile_from_obstacles, scenario_from_dict
 from interface.vehicle import load_vehicle
 
 DEFAULT_SETTINGS = REPO_ROOT / "sweeps" / "course_defaults.toml"
-# The course's kinds and the scenario obstacle each becomes, with the sizes it draws.
-KINDS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "step": ("step", ("height",)),
-    "drop": ("descent", ("depth",)),
-    "ditch": ("ditch", ("depth", "width")),
-    "trench": ("ditch", ("depth", "width")),
+# The course's kinds and the sizes each draws. A kind becomes one or more scenario obstacles
+# (see _obstacles_of): a plateau is a step and a descent, a pit a descent and a step, a step on
+# a ramp a ramp, a step and a ramp.
+KINDS: dict[str, tuple[str, ...]] = {
+    "step": ("height",),
+    "drop": ("depth",),
+    "ditch": ("depth", "width"),
+    "trench": ("depth", "width"),
+    "ramp_up": ("angle_deg", "length"),
+    "ramp_down": ("angle_deg", "length"),
+    "plateau": ("height", "length"),
+    "pit": ("depth", "length"),
+    "step_on_ramp": ("angle_deg", "length", "height"),
 }
-# Obstacle sizes interface/scenario.py accepts.
+# Obstacle sizes interface/scenario.py accepts; a ramp's angle [deg].
 SIZE_LIMITS = (0.001, 20.0)
+ANGLE_LIMITS = (0.0, RAMP_MAX_DEG)
 
 
 def load_course_settings(path: str | Path = DEFAULT_SETTINGS, overrides: Mapping[str, Any] | None = None,
@@ -56,11 +66,11 @@ def _check_settings(settings: Mapping[str, Any], source: str | Path) -> None:
     check_range(settings["roughness"]["amplitude"], 0.0, 0.1, source, "roughness.amplitude")
     check_range(settings["roughness"]["spacing"], 0.02, None, source, "roughness.spacing")
     for kind in set(kinds):
-        for size in KINDS[kind][1]:
+        for size in KINDS[kind]:
             key = f"{kind}.{size}"
             if kind not in settings or size not in settings[kind]:
                 raise ConfigError(source, key, "missing range {min = ..., max = ...}")
-            _check_span(settings[kind][size], source, key, *SIZE_LIMITS)
+            _check_span(settings[kind][size], source, key, *(ANGLE_LIMITS if size == "angle_deg" else SIZE_LIMITS))
 
 
 def _check_span(span: Any, source: str | Path, key: str, low: float | None = None, high: float | None = None) -> None:
@@ -73,13 +83,37 @@ def _check_span(span: Any, source: str | Path, key: str, low: float | None = Non
 
 
 @dataclass(frozen=True)
+class Feature:
+    """One drawn obstacle of a course: its kind, the sizes drawn, the scenario obstacles it became."""
+    kind: str
+    sizes: dict[str, float]
+    obstacles: tuple[dict[str, Any], ...]
+
+    @property
+    def x(self) -> float:
+        return self.obstacles[0]["x"]
+
+    @property
+    def end(self) -> float:
+        return obstacle_end(self.obstacles[-1])
+
+
+@dataclass(frozen=True)
 class Course:
     seed: int
-    kinds: tuple[str, ...]                       # course kinds, one per obstacle (trench, drop, ...)
-    obstacles: tuple[dict[str, Any], ...]        # as a scenario's terrain.obstacles holds them
+    features: tuple[Feature, ...]                # the drawn obstacles in order of x
     profile: np.ndarray | None                   # the rough polyline, or None for a plain course
     goal_x: float
     end_time_margin: tuple[float, float]         # (time_factor, time_per_obstacle)
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        return tuple(feature.kind for feature in self.features)
+
+    @property
+    def obstacles(self) -> tuple[dict[str, Any], ...]:
+        """As a scenario's terrain.obstacles holds them."""
+        return tuple(obstacle for feature in self.features for obstacle in feature.obstacles)
 
     def terrain(self, friction: float) -> dict[str, Any]:
         if self.profile is None:
@@ -88,7 +122,7 @@ class Course:
 
     def end_time(self, speed: float) -> float:
         factor, per_obstacle = self.end_time_margin
-        return round(self.goal_x / max(speed, 1e-3) * factor + per_obstacle * len(self.obstacles), 1)
+        return round(self.goal_x / max(speed, 1e-3) * factor + per_obstacle * len(self.features), 1)
 
     def apply(self, scenario: Mapping[str, Any]) -> dict[str, Any]:
         """`scenario` (a dict as a scenario file holds it) with this course as its terrain,
@@ -108,23 +142,47 @@ def generate_course(seed: int, settings: Mapping[str, Any] | None = None,
     vehicle = load_vehicle()["vehicle"] if vehicle is None else vehicle
     rng = np.random.default_rng(seed)
     kinds = tuple(str(k) for k in rng.choice(settings["kinds"], size=settings["obstacle_count"]))
-    obstacles = []
+    features = []
     x = float(settings["first_x"])
     for kind in kinds:
-        scenario_type, sizes = KINDS[kind]
-        obstacle: dict[str, Any] = {"type": scenario_type, "x": round(x, 3)}
-        for size in sizes:
-            obstacle[size] = round(_draw(rng, settings[kind][size]), 3)
-        obstacles.append(obstacle)
-        x = obstacle["x"] + obstacle.get("width", 0.0) + _draw(rng, settings["gap"])
-    goal_x = round(obstacles[-1]["x"] + obstacles[-1].get("width", 0.0) + settings["run_out"], 3)
+        sizes = {size: round(_draw(rng, settings[kind][size]), 3) for size in KINDS[kind]}
+        features.append(Feature(kind=kind, sizes=sizes, obstacles=_obstacles_of(kind, round(x, 3), sizes)))
+        x = features[-1].end + _draw(rng, settings["gap"])
+    goal_x = round(features[-1].end + settings["run_out"], 3)
     profile = None
+    obstacles = tuple(o for feature in features for o in feature.obstacles)
     if settings["roughness"]["amplitude"] > 0:
         flat_until = 2 * vehicle["axle_spacing"] + vehicle["wheel_radius"] + START_CLEARANCE
-        profile = _roughen(profile_from_obstacles(tuple(obstacles), end_x=goal_x), rng,
+        profile = _roughen(profile_from_obstacles(obstacles, end_x=goal_x), rng,
                            settings["roughness"]["amplitude"], settings["roughness"]["spacing"], flat_until)
-    return Course(seed=seed, kinds=kinds, obstacles=tuple(obstacles), profile=profile, goal_x=goal_x,
+    return Course(seed=seed, features=tuple(features), profile=profile, goal_x=goal_x,
                   end_time_margin=(settings["time_factor"], settings["time_per_obstacle"]))
+
+
+def _obstacles_of(kind: str, x: float, sizes: Mapping[str, float]) -> tuple[dict[str, Any], ...]:
+    """The scenario obstacles of one drawn kind at x."""
+    if kind == "step":
+        return ({"type": "step", "x": x, "height": sizes["height"]},)
+    if kind == "drop":
+        return ({"type": "descent", "x": x, "depth": sizes["depth"]},)
+    if kind in ("ditch", "trench"):
+        return ({"type": "ditch", "x": x, "depth": sizes["depth"], "width": sizes["width"]},)
+    if kind in ("ramp_up", "ramp_down"):
+        rise = round(sizes["length"] * math.tan(math.radians(sizes["angle_deg"])), 3)
+        return ({"type": "ramp", "x": x, "length": sizes["length"], "rise": rise if kind == "ramp_up" else -rise},)
+    if kind == "plateau":  # up, a level top shorter than the vehicle, down by as much
+        return ({"type": "step", "x": x, "height": sizes["height"]},
+                {"type": "descent", "x": round(x + sizes["length"], 3), "depth": sizes["height"]})
+    if kind == "pit":  # down, a level floor shorter than the vehicle, up by as much
+        return ({"type": "descent", "x": x, "depth": sizes["depth"]},
+                {"type": "step", "x": round(x + sizes["length"], 3), "height": sizes["depth"]})
+    # step_on_ramp: a ramp up with a step half way along it
+    half = round(sizes["length"] / 2, 3)
+    rise = round(half * math.tan(math.radians(sizes["angle_deg"])), 3)
+    middle = round(x + half, 3)
+    return ({"type": "ramp", "x": x, "length": half, "rise": rise},
+            {"type": "step", "x": middle, "height": sizes["height"]},
+            {"type": "ramp", "x": middle, "length": half, "rise": rise})
 
 
 def _draw(rng: np.random.Generator, span: Mapping[str, float]) -> float:
@@ -151,9 +209,10 @@ def course_scenario_text(scenario: Mapping[str, Any], course: Course, command: s
     """A scenario TOML file for `scenario` (a course applied), headed by what was drawn and
     the `command` that draws it again."""
     header = [f"# Random course, seed {course.seed}; drawn again by: {command}"]
-    for kind, obstacle in zip(course.kinds, course.obstacles):
-        sizes = ", ".join(f"{k} {v} m" for k, v in obstacle.items() if k not in ("type", "x"))
-        header.append(f"#   {kind} at x = {obstacle['x']} m: {sizes}")
+    for feature in course.features:
+        sizes = ", ".join(f"{k.removesuffix('_deg')} {v} {'deg' if k.endswith('_deg') else 'm'}"
+                          for k, v in feature.sizes.items())
+        header.append(f"#   {feature.kind} at x = {feature.x} m: {sizes}")
     if course.profile is not None:
         header.append("#   with roughness: the terrain is the profile below")
     return "\n".join(header) + "\n" + tomli_w.dumps(scenario)
@@ -202,6 +261,6 @@ def course_command(args: argparse.Namespace) -> int:
                         *([f"--roughness {args.roughness}"] if args.roughness is not None else []),
                         f"--friction {args.friction}", f"--speed {args.speed}", f"--out {args.out}"])
     out.write_text(course_scenario_text(scenario, course, command))
-    count = len(course.obstacles)
+    count = len(course.features)
     print(f"wrote {out}: {count} obstacle{'' if count == 1 else 's'}, goal at x = {course.goal_x} m")
     return 0

@@ -13,7 +13,12 @@ from .vehicle import SECTIONS as VEHICLE_SECTIONS, load_vehicle
 
 TOP_KEYS = {"name", "end_time", "goal_x", "speed", "terrain", "vehicle", "sensors", "solver", "controller"}
 TERRAIN_KEYS = {"friction", "profile", "obstacles"}
-OBSTACLE_KEYS = {"step": {"height"}, "descent": {"depth"}, "ditch": {"depth", "width"}}
+OBSTACLE_KEYS = {"step": {"height"}, "descent": {"depth"}, "ditch": {"depth", "width"}, "ramp": {"length", "rise"}}
+# A ramp steeper than this is a wall, not a slope to drive on [deg].
+RAMP_MAX_DEG = 30.0
+# An obstacle that begins this close [m] to where the one before ends begins right there
+# (x + length in floating point is not the rounded x of the next one).
+TOUCHING = 1e-9
 FRICTION_RANGE = (0.1, 1.0)
 DEFAULT_SPEED = 0.3
 # The terrain runs this far behind the start and beyond the goal or the last obstacle.
@@ -130,15 +135,34 @@ def _check_obstacles(raw: Any, source: str | Path) -> tuple[dict[str, Any], ...]
         entry: dict[str, Any] = {"type": kind}
         for field_name in sorted(allowed - {"type"}):
             value = coerce_like(0.0, require(obstacle, field_name, source, key + "."), source, f"{key}.{field_name}")
-            if field_name != "x":
+            if field_name == "rise":  # signed: < 0 runs down
+                check_range(value, -20.0, 20.0, source, f"{key}.rise")
+                if value == 0:
+                    raise ConfigError(source, f"{key}.rise", "a ramp must rise (> 0) or fall (< 0), got 0")
+            elif field_name != "x":
                 check_range(value, 0.001, 20.0, source, f"{key}.{field_name}")
             entry[field_name] = value
-        if entry["x"] <= last_end:
+        if kind == "ramp" and abs(ramp_angle_deg(entry)) > RAMP_MAX_DEG:
+            raise ConfigError(source, f"{key}.rise", f"the ramp is {abs(ramp_angle_deg(entry)):.1f} deg steep; "
+                                                     f"at most {RAMP_MAX_DEG:g} deg (a steeper one is a step)")
+        # an obstacle may begin where a ramp ends, or a ramp where an obstacle ends (a step on a slope)
+        touching = kind == "ramp" or bool(checked and checked[-1]["type"] == "ramp")
+        if entry["x"] < last_end - TOUCHING or (entry["x"] <= last_end + TOUCHING and not touching):
             raise ConfigError(source, f"{key}.x", f"obstacles must be in order of x and not overlap "
                                                   f"({entry['x']} is not beyond {last_end})")
-        last_end = entry["x"] + entry.get("width", 0.0)
+        last_end = obstacle_end(entry)
         checked.append(entry)
     return tuple(checked)
+
+
+def obstacle_end(obstacle: Mapping[str, Any]) -> float:
+    """The x where an obstacle ends (its far edge): a ditch's far wall, a ramp's foot or top."""
+    return obstacle["x"] + obstacle.get("width", obstacle.get("length", 0.0))
+
+
+def ramp_angle_deg(ramp: Mapping[str, Any]) -> float:
+    """A ramp's slope, > 0 up."""
+    return float(np.degrees(np.arctan2(ramp["rise"], ramp["length"])))
 
 
 def profile_from_obstacles(obstacles: tuple[dict[str, Any], ...], end_x: float) -> np.ndarray:
@@ -147,18 +171,25 @@ def profile_from_obstacles(obstacles: tuple[dict[str, Any], ...], end_x: float) 
     points = [[-TERRAIN_MARGIN, 0.0]]
     for obstacle in obstacles:
         x = obstacle["x"]
+        if abs(x - points[-1][0]) <= TOUCHING:
+            x = points[-1][0]
         if obstacle["type"] == "step":
             points += [[x, z], [x, z + obstacle["height"]]]
             z += obstacle["height"]
         elif obstacle["type"] == "descent":
             points += [[x, z], [x, z - obstacle["depth"]]]
             z -= obstacle["depth"]
+        elif obstacle["type"] == "ramp":
+            points += [[x, z], [x + obstacle["length"], z + obstacle["rise"]]]
+            z += obstacle["rise"]
         else:  # ditch: down, across the floor, up the far wall to the same level
             far = x + obstacle["width"]
             bottom = z - obstacle["depth"]
             points += [[x, z], [x, bottom], [far, bottom], [far, z]]
     last = max([end_x] + [p[0] for p in points])
     points.append([last + TERRAIN_MARGIN, z])
+    # an obstacle that begins where a ramp ends repeats the ramp's end point: keep one
+    points = [p for i, p in enumerate(points) if i == 0 or p != points[i - 1]]
     return np.array(points, dtype=float)
 
 

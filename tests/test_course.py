@@ -13,7 +13,7 @@ import pytest
 
 from cosim.course import (BASE_SCENARIO, KINDS, add_course_command, generate_course, load_course_settings)
 from interface.config import REPO_ROOT, ConfigError
-from interface.scenario import load_scenario, scenario_from_dict
+from interface.scenario import load_scenario, obstacle_end, ramp_angle_deg, scenario_from_dict
 
 SETTINGS = load_course_settings()
 ROUGH = load_course_settings(overrides={"roughness": {"amplitude": 0.02}})
@@ -43,28 +43,78 @@ def test_different_seeds_differ_and_every_kind_appears():
     assert {k for c in courses for k in c.kinds} == set(SETTINGS["kinds"])
 
 
+def in_span(value, span, slack=1e-3):
+    return span["min"] - slack <= value <= span["max"] + slack
+
+
 def test_sizes_spacing_and_kinds_stay_in_their_ranges():
-    for seed in range(40):
+    for seed in range(60):
         course = generate_course(seed, SETTINGS)
-        assert len(course.obstacles) == SETTINGS["obstacle_count"]
-        assert course.obstacles[0]["x"] == SETTINGS["first_x"]
-        for kind, obstacle in zip(course.kinds, course.obstacles):
-            scenario_type, sizes = KINDS[kind]
-            assert obstacle["type"] == scenario_type
-            for size in sizes:
-                span = SETTINGS[kind][size]
-                assert span["min"] - 1e-3 <= obstacle[size] <= span["max"] + 1e-3
-        ends = [o["x"] + o.get("width", 0.0) for o in course.obstacles]
-        gaps = np.array([o["x"] for o in course.obstacles[1:]]) - np.array(ends[:-1])
+        assert len(course.features) == SETTINGS["obstacle_count"]
+        assert course.features[0].x == SETTINGS["first_x"]
+        for feature in course.features:
+            assert set(feature.sizes) == set(KINDS[feature.kind])
+            for size, value in feature.sizes.items():
+                assert in_span(value, SETTINGS[feature.kind][size]), (seed, feature)
+        gaps = np.array([f.x for f in course.features[1:]]) - np.array([f.end for f in course.features[:-1]])
         assert np.all(gaps >= SETTINGS["gap"]["min"] - 2e-3) and np.all(gaps <= SETTINGS["gap"]["max"] + 2e-3)
-        assert course.goal_x == pytest.approx(ends[-1] + SETTINGS["run_out"])
+        assert course.goal_x == pytest.approx(course.features[-1].end + SETTINGS["run_out"])
+        scenario_from_dict(course.apply(BASE_SCENARIO))  # every course is a valid scenario
 
 
-def test_a_trench_is_a_wide_shallow_ditch():
-    trenches = [o for seed in range(40) for k, o in zip(*(lambda c: (c.kinds, c.obstacles))(generate_course(seed)))
-                if k == "trench"]
-    assert trenches
-    assert all(o["type"] == "ditch" and o["width"] >= 1.0 and o["depth"] <= 0.3 for o in trenches)
+def features_of(kind, seeds=range(80)):
+    found = [f for seed in seeds for f in generate_course(seed, SETTINGS).features if f.kind == kind]
+    assert found, kind
+    return found
+
+
+def test_a_trench_is_a_wide_ditch_from_half_a_wheel_radius_to_the_stop_limit_deep():
+    for trench in features_of("trench"):
+        (ditch,) = trench.obstacles
+        assert ditch["type"] == "ditch" and 0.8 <= ditch["width"] <= 2.0 and 0.1 <= ditch["depth"] <= 0.56
+
+
+@pytest.mark.parametrize("kind, sign", [("ramp_up", 1), ("ramp_down", -1)])
+def test_a_ramp_is_a_slope_of_the_drawn_angle_and_length(kind, sign):
+    for feature in features_of(kind):
+        (ramp,) = feature.obstacles
+        assert ramp["type"] == "ramp" and ramp["length"] == feature.sizes["length"]
+        assert sign * ramp_angle_deg(ramp) == pytest.approx(feature.sizes["angle_deg"], abs=0.1)
+        assert 3.0 - 0.1 <= sign * ramp_angle_deg(ramp) <= 15.0 + 0.1
+
+
+@pytest.mark.parametrize("kind, first, second, size", [("plateau", "step", "descent", "height"),
+                                                       ("pit", "descent", "step", "depth")])
+def test_plateaus_and_pits_are_shorter_than_the_vehicle_and_end_on_the_level_they_began(kind, first, second, size):
+    vehicle_length = 2 * 0.6 + 2 * 0.2  # axle spacings and the wheels' radius at either end
+    for feature in features_of(kind):
+        up_or_down, back = feature.obstacles
+        assert (up_or_down["type"], back["type"]) == (first, second)
+        length = back["x"] - up_or_down["x"]
+        assert length == pytest.approx(feature.sizes["length"], abs=1e-3) and length < vehicle_length
+        assert up_or_down[size] == feature.sizes[size]
+        assert back["height" if second == "step" else "depth"] == up_or_down[size]
+
+
+def test_a_step_on_a_ramp_stands_half_way_up_one_slope():
+    for feature in features_of("step_on_ramp"):
+        below, step, above = feature.obstacles
+        assert (below["type"], step["type"], above["type"]) == ("ramp", "step", "ramp")
+        assert step["x"] == pytest.approx(obstacle_end(below), abs=1e-9) and above["x"] == step["x"]
+        assert ramp_angle_deg(below) == pytest.approx(ramp_angle_deg(above), abs=1e-9)
+        assert ramp_angle_deg(below) == pytest.approx(feature.sizes["angle_deg"], abs=0.2)
+        assert step["height"] == feature.sizes["height"]
+        # the terrain: sloped up to the step's foot, a wall, sloped on from its top
+        profile = scenario_from_dict({**BASE_SCENARIO, "goal_x": obstacle_end(above) + 1,
+                                      "terrain": {"friction": 0.5, "obstacles": list(feature.obstacles)}}).profile
+        wall = np.flatnonzero(np.isclose(profile[:, 0], step["x"]))
+        assert len(wall) == 2 and profile[wall[1], 1] - profile[wall[0], 1] == pytest.approx(step["height"])
+
+
+def test_gaps_reach_down_to_a_third_of_a_metre():
+    gaps = [b.x - a.end for seed in range(80) for c in [generate_course(seed, SETTINGS)]
+            for a, b in zip(c.features[:-1], c.features[1:])]
+    assert min(gaps) >= 0.3 - 1e-3 and min(gaps) < 0.5  # short gaps are drawn, none below the minimum
 
 
 def test_a_course_makes_a_valid_scenario_and_keeps_friction_and_speed():
@@ -115,6 +165,7 @@ def test_command_writes_a_scenario_file_of_the_seed(tmp_path):
     ({"gap": {"min": -1.0, "max": 2.0}}, "gap.min"),
     ({"roughness": {"amplitude": 0.5}}, "roughness.amplitude"),
     ({"obstacle_count": 0}, "obstacle_count"),
+    ({"ramp_up": {"angle_deg": {"min": 5.0, "max": 40.0}}}, "ramp_up.angle_deg.max"),
     ({"slope": 3}, "slope"),
 ])
 def test_bad_settings_name_the_key(overrides, key):

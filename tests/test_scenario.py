@@ -42,6 +42,34 @@ def test_obstacles_build_the_profile(tmp_path):
     assert profile[-1, 1] == -0.3
 
 
+def test_ramps_build_slopes_and_a_step_may_stand_where_a_ramp_ends(tmp_path):
+    obstacles = ('[{ type = "ramp", x = 2.5, length = 1.0, rise = 0.1 }, { type = "step", x = 3.5, height = 0.2 }, '
+                 '{ type = "ramp", x = 3.5, length = 1.0, rise = 0.1 }, { type = "ramp", x = 5.0, length = 2.0, '
+                 'rise = -0.5 }]')
+    text = GOOD.replace('[{ type = "step", x = 2.5, height = 0.25 }]', obstacles)
+    profile = load_scenario(write(tmp_path, text)).profile
+    np.testing.assert_allclose(profile[1:-1], [[2.5, 0], [3.5, 0.1], [3.5, 0.3], [4.5, 0.4], [5.0, 0.4], [7.0, -0.1]])
+    assert profile[-1, 1] == pytest.approx(-0.1)
+
+
+RAMP = GOOD.replace('[{ type = "step", x = 2.5, height = 0.25 }]', '[{ type = "ramp", x = 2.5, length = 1.0, rise = 0.1 }]')
+
+
+@pytest.mark.parametrize("label, replace, key, message", [
+    ("too steep", ("rise = 0.1", "rise = -0.6"), "terrain.obstacles[0].rise", "at most 30 deg"),
+    ("level", ("rise = 0.1", "rise = 0"), "terrain.obstacles[0].rise", "must rise"),
+    ("no length", ("length = 1.0, ", ""), "terrain.obstacles[0].length", "missing required key"),
+    ("a step inside it", ("}]", '}, { type = "step", x = 3.0, height = 0.2 }]'), "terrain.obstacles[1].x", "overlap"),
+    ("two steps at one x", ('[{ type = "ramp", x = 2.5, length = 1.0, rise = 0.1 }]',
+                            '[{ type = "step", x = 2.5, height = 0.1 }, { type = "step", x = 2.5, height = 0.1 }]'),
+     "terrain.obstacles[1].x", "overlap"),
+])
+def test_bad_ramps_name_the_obstacle(tmp_path, label, replace, key, message):
+    with pytest.raises(ConfigError) as caught:
+        load_scenario(write(tmp_path, RAMP.replace(*replace)))
+    assert caught.value.key == key and message in str(caught.value)
+
+
 def test_overrides_reach_the_vehicle_tables(tmp_path):
     scenario = load_scenario(write(tmp_path, GOOD + "[vehicle]\nwheel_radius = 0.21\n[solver]\nstep_size = 0.005\n"))
     assert scenario.params["vehicle"]["wheel_radius"] == 0.21
