@@ -2,8 +2,10 @@
 
 A sweep file (TOML) holds `name`, `base` (a scenario file, relative to the sweep file),
 `coupling`, and any of `[grid]` (dotted scenario key -> list of values, all combinations),
-`[random]` (`count`, `seed`, dotted key -> {min, max}; `[random.course]` draws a whole course
-per run, see cosim/course.py), `wall_limit` (seconds per run), `run_plots`, and `[plots]`.
+`[random]` (`count`, `seed`, dotted key -> {min, max} or {choice = [values]}; `[random.course]`
+draws a whole course per run, see cosim/course.py), `wall_limit` (seconds per run), `run_plots`,
+and `[plots]`. The key `algorithm` (the run's exchange order, gauss-seidel or jacobi) may be
+swept in [grid] or drawn in [random] like a scenario key.
 Every run is checked (keys exist, the scenario validates) before any of them runs.
 
 Each run executes in a child process of a dask worker, so a run that hangs past its wall limit
@@ -49,6 +51,9 @@ SWEEP_KEYS = {"name", "base", "coupling", "grid", "random", "wall_limit", "run_p
 RANDOM_KEYS = {"count", "seed", "course"}
 PLOT_KEYS = {"success_map", "size"}
 COUPLINGS = ("standalone", "cosim")
+# Not a scenario key: the order of the run's exchange (cosim.run.run_scenario's `algorithm`).
+ALGORITHM_KEY = "algorithm"
+ALGORITHMS = ("gauss-seidel", "jacobi")
 DEFAULT_RUNNER = "cosim.run:run_scenario"
 DEFAULT_WALL_LIMIT = 900.0
 # What a run writes into its folder besides run_scenario's own files.
@@ -78,6 +83,7 @@ class Sweep:
     random_count: int = 0
     random_seed: int = 0
     random_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+    random_choices: dict[str, list[Any]] = field(default_factory=dict)
     course_settings: dict[str, Any] | None = None
     wall_limit: float = DEFAULT_WALL_LIMIT
     run_plots: bool = True
@@ -91,6 +97,7 @@ class Run:
     run_id: str
     values: dict[str, Any]            # swept dotted key -> value for this run
     scenario: dict[str, Any]          # the scenario dict as a scenario file holds it
+    algorithm: str                    # the exchange order of the run
     obstacles: tuple[dict[str, Any], ...]
     wheel_radius: float
 
@@ -118,11 +125,14 @@ def load_sweep(path: str | Path) -> Sweep:
     for key, values in grid.items():
         if not isinstance(values, list) or not values:
             raise ConfigError(path, f"grid.{key}", "expected a non-empty list of values")
+        if key == ALGORITHM_KEY:
+            _check_algorithms(values, path, f"grid.{key}")
 
     random = raw.get("random", {})
     if not isinstance(random, Mapping):
         raise ConfigError(path, "random", "expected a table")
     ranges: dict[str, tuple[float, float]] = {}
+    choices: dict[str, list[Any]] = {}
     course_settings = None
     count = seed = 0
     if random:
@@ -133,8 +143,17 @@ def load_sweep(path: str | Path) -> Sweep:
             if key in RANDOM_KEYS:
                 continue
             dotted = f"random.{key}"
+            if isinstance(span, Mapping) and set(span) == {"choice"}:
+                if not isinstance(span["choice"], list) or not span["choice"]:
+                    raise ConfigError(path, dotted + ".choice", "expected a non-empty list of values")
+                if key == ALGORITHM_KEY:
+                    _check_algorithms(span["choice"], path, dotted + ".choice")
+                choices[key] = list(span["choice"])
+                continue
             if not isinstance(span, Mapping) or set(span) != {"min", "max"}:
-                raise ConfigError(path, dotted, f"expected {{min = ..., max = ...}}, got {span!r}")
+                raise ConfigError(path, dotted, f"expected {{min = ..., max = ...}} or {{choice = [...]}}, got {span!r}")
+            if key == ALGORITHM_KEY:
+                raise ConfigError(path, dotted, f"expected {{choice = [...]}} of {', '.join(ALGORITHMS)}")
             low = coerce_like(0.0, span["min"], path, dotted + ".min")
             high = coerce_like(0.0, span["max"], path, dotted + ".max")
             if low > high:
@@ -147,9 +166,10 @@ def load_sweep(path: str | Path) -> Sweep:
             overrides = {k: v for k, v in course.items() if k != "settings"}
             settings_path = (path.parent / course["settings"]) if "settings" in course else DEFAULT_COURSE_SETTINGS
             course_settings = load_course_settings(settings_path, overrides, overrides_source=f"{path}: random.course")
-        if not ranges and course_settings is None:
-            raise ConfigError(path, "random", "nothing to draw: give key = {min, max} ranges or [random.course]")
-    overlap = set(grid) & set(ranges)
+        if not ranges and not choices and course_settings is None:
+            raise ConfigError(path, "random", "nothing to draw: give key = {min, max} ranges, key = {choice = [...]} "
+                                              "or [random.course]")
+    overlap = set(grid) & (set(ranges) | set(choices))
     if overlap:
         raise ConfigError(path, sorted(overlap)[0], "swept in both [grid] and [random]")
 
@@ -167,7 +187,8 @@ def load_sweep(path: str | Path) -> Sweep:
     default_size = None if course_settings is not None else "obstacle_size"
     size_key = coerce_like("", plots["size"], path, "plots.size") if "size" in plots else default_size
     return Sweep(name=name, source=path, base_path=base_path, base=base, coupling=coupling, grid=dict(grid),
-                 random_count=count, random_seed=seed, random_ranges=ranges, course_settings=course_settings,
+                 random_count=count, random_seed=seed, random_ranges=ranges, random_choices=choices,
+                 course_settings=course_settings,
                  wall_limit=wall_limit, run_plots=run_plots,
                  success_map=tuple(success_map) if success_map else None, size_key=size_key)
 
@@ -187,6 +208,8 @@ def expand_runs(sweep: Sweep, runner: str = DEFAULT_RUNNER) -> list[Run]:
                 draw["course.seed"] = int(rng.integers(0, 2**31 - 1))
             for key, (low, high) in sorted(sweep.random_ranges.items()):
                 draw[key] = round(float(rng.uniform(low, high)), 6)
+            for key, options in sorted(sweep.random_choices.items()):  # after the ranges: their draws stay
+                draw[key] = options[int(rng.integers(len(options)))]
             draws.append(draw)
     vehicle_defaults = load_vehicle()
     code = code_version()
@@ -200,19 +223,26 @@ def expand_runs(sweep: Sweep, runner: str = DEFAULT_RUNNER) -> list[Run]:
                                      load_vehicle(overrides=scenario, overrides_source=sweep.base_path)["vehicle"])
             scenario = course.apply(scenario)
             obstacles = course.obstacles
+        algorithm = values.get(ALGORITHM_KEY, ALGORITHMS[0])
         for key, value in values.items():
-            if key != "course.seed":
+            if key not in ("course.seed", ALGORITHM_KEY):
                 section = "grid" if key in combo else "random"
                 set_dotted(scenario, key, value, vehicle_defaults, sweep.source, f"{section}.{key}")
         source = f"{sweep.source} (run {index}: {_describe(values)})"
         scn = scenario_from_dict(scenario, source=source)
         _check_controller(scn, source)
-        run_id = hashlib.sha256(json.dumps({"scenario": scenario, "coupling": sweep.coupling, "code": code,
-                                            "runner": runner}, sort_keys=True).encode()).hexdigest()[:12]
-        runs.append(Run(index=index, run_id=run_id, values=values, scenario=scenario,
+        run_id = hashlib.sha256(json.dumps({"scenario": scenario, "coupling": sweep.coupling, "algorithm": algorithm,
+                                            "code": code, "runner": runner}, sort_keys=True).encode()).hexdigest()[:12]
+        runs.append(Run(index=index, run_id=run_id, values=values, scenario=scenario, algorithm=algorithm,
                         obstacles=tuple(obstacles if obstacles is not None else scn.obstacles),
                         wheel_radius=scn.params["vehicle"]["wheel_radius"]))
     return runs
+
+
+def _check_algorithms(values: list[Any], source: Path, key: str) -> None:
+    for value in values:
+        if value not in ALGORITHMS:
+            raise ConfigError(source, key, f"expected {' or '.join(ALGORITHMS)}, got {value!r}")
 
 
 def set_dotted(scenario: dict[str, Any], key: str, value: Any, vehicle_defaults: Mapping[str, Any],
@@ -289,7 +319,7 @@ def code_version() -> str:
 
 def execute_run(job: Mapping[str, Any]) -> dict[str, Any]:
     """Run one job in a child process with a wall-time limit and return its record.
-    `job`: run_id, index, values, scenario, coupling, out_dir, wall_limit, runner, run_plots,
+    `job`: run_id, index, values, scenario, coupling, algorithm, out_dir, wall_limit, runner, run_plots,
     obstacles, wheel_radius."""
     out = Path(job["out_dir"])
     if out.exists():
@@ -384,7 +414,7 @@ def _run_job_file(job_path: str) -> int:
     try:
         runner = load_runner(job["runner"])
         summary = runner(job["scenario"], coupling=job["coupling"], out_dir=job["out_dir"], progress=False,
-                         plots=job["run_plots"])
+                         plots=job["run_plots"], algorithm=job["algorithm"])
         result = {"summary": json.loads(json.dumps(summary, default=str))}
     except Exception as error:  # any failure of the run is the run's fault, recorded, not raised
         traceback.print_exc()
@@ -460,7 +490,8 @@ def run_batch(sweep: Sweep | str | Path, out_dir: str | Path | None = None, work
             records[run.run_id] = {**json.loads(saved.read_text()), "index": run.index, "values": run.values}
         else:
             jobs.append({"run_id": run.run_id, "index": run.index, "values": run.values, "scenario": run.scenario,
-                         "coupling": sweep.coupling, "out_dir": str(out / run.run_id), "wall_limit": sweep.wall_limit,
+                         "coupling": sweep.coupling, "algorithm": run.algorithm, "out_dir": str(out / run.run_id),
+                         "wall_limit": sweep.wall_limit,
                          "runner": runner, "run_plots": sweep.run_plots, "obstacles": list(run.obstacles),
                          "wheel_radius": run.wheel_radius})
     if records:

@@ -28,11 +28,12 @@ BASE = REPO_ROOT / "scenarios" / "step_0.25.toml"
 HERE = Path(__file__).resolve()
 
 
-def probe(scenario, coupling, out_dir, progress, plots):
+def probe(scenario, coupling, out_dir, progress, plots, algorithm):
     """Answers from the scenario it was given, so the tests see what reached each run; logs each call."""
     out = Path(out_dir)
     with (out.parent / "calls.log").open("a") as log:
-        log.write(json.dumps({"friction": scenario["terrain"]["friction"], "coupling": coupling}) + "\n")
+        log.write(json.dumps({"friction": scenario["terrain"]["friction"], "coupling": coupling,
+                              "algorithm": algorithm}) + "\n")
     fail_once = out.parent / f"fail_once_{scenario['terrain']['friction']}"
     if fail_once.exists():
         fail_once.unlink()
@@ -42,7 +43,7 @@ def probe(scenario, coupling, out_dir, progress, plots):
             "final_x": scenario["goal_x"] + friction, "max_abs_pitch": 0.1, "reason": None}
 
 
-def misbehave(scenario, coupling, out_dir, progress, plots):
+def misbehave(scenario, coupling, out_dir, progress, plots, algorithm):
     """One way of failing per friction value; 0.7 runs normally."""
     friction = scenario["terrain"]["friction"]
     if friction == 0.3:
@@ -54,7 +55,7 @@ def misbehave(scenario, coupling, out_dir, progress, plots):
     elif friction == 0.6:
         os.kill(os.getppid(), signal.SIGKILL)       # the run kills its dask worker
         time.sleep(60)
-    return probe(scenario, coupling, out_dir, progress, plots)
+    return probe(scenario, coupling, out_dir, progress, plots, algorithm)
 
 
 def write_sweep(tmp_path: Path, text: str, name: str = "sweep.toml") -> Path:
@@ -76,6 +77,9 @@ def write_sweep(tmp_path: Path, text: str, name: str = "sweep.toml") -> Path:
     ('[random]\ncount = 3\nseed = 1\n"terrain.friction" = [0.3, 0.7]\n', "random.terrain.friction"),
     ('[random]\ncount = 3\nseed = 1\n[random.course]\nobstacle_cnt = 3\n', "obstacle_cnt"),
     ('coupling = "fmu"\n', "coupling"),
+    ('[grid]\nalgorithm = ["jacobi", "seidel"]\n', "grid.algorithm"),
+    ('[random]\ncount = 3\nseed = 1\nalgorithm = {min = 0, max = 1}\n', "random.algorithm"),
+    ('[random]\ncount = 3\nseed = 1\n"sensors.latency" = {choice = []}\n', "random.sensors.latency.choice"),
     ('[plots]\nsuccess = ["a", "b"]\n', "plots.success"),
 ])
 def test_sweep_errors_name_the_sweep_file_and_key(tmp_path, text, key):
@@ -137,6 +141,25 @@ def test_random_draws_are_in_range_seeded_and_combine_with_the_grid(tmp_path):
     assert [r.values for r in again] == [r.values for r in runs]
     other = expand_runs(load_sweep(write_sweep(tmp_path, text.format(seed=2), "other.toml")))
     assert [r.values for r in other] != [r.values for r in runs]
+
+
+def test_the_algorithm_and_drawn_choices_reach_each_run(tmp_path):
+    path = write_sweep(tmp_path, '[grid]\nalgorithm = ["gauss-seidel", "jacobi"]\n'
+                                 '[random]\ncount = 6\nseed = 4\n"terrain.friction" = {min = 0.3, max = 0.7}\n'
+                                 '"sensors.latency" = {choice = [0.0, 0.01, 0.02]}\n')
+    runs = expand_runs(load_sweep(path))
+    assert [r.algorithm for r in runs] == ["gauss-seidel"] * 6 + ["jacobi"] * 6
+    assert {r.values["sensors.latency"] for r in runs} <= {0.0, 0.01, 0.02}
+    assert len({r.values["sensors.latency"] for r in runs}) > 1
+    assert all(r.scenario["sensors"]["latency"] == r.values["sensors.latency"] for r in runs)
+    assert all("algorithm" not in r.scenario for r in runs)  # not a scenario key
+    assert len({r.run_id for r in runs}) == 12  # the same scenario in the other order is another run
+    records = run_batch(path, out_dir=tmp_path / "out", serial=True, runner=f"{HERE}:probe",
+                        progress_stream=io.StringIO())
+    calls = [json.loads(line) for line in (tmp_path / "out" / "calls.log").read_text().splitlines()]
+    assert sorted(c["algorithm"] for c in calls) == ["gauss-seidel"] * 6 + ["jacobi"] * 6
+    rows = list(csv.DictReader((tmp_path / "out" / "summary.csv").open()))
+    assert [row["algorithm"] for row in rows] == [r.algorithm for r in runs] and len(records) == 12
 
 
 def test_random_courses_are_drawn_per_run_and_reproducible_from_their_seed(tmp_path):
