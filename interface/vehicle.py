@@ -1,6 +1,7 @@
 """The vehicle parameter file: defaults from vehicles/reference.toml, overrides from a scenario."""
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -79,3 +80,28 @@ def validate_vehicle(params: Mapping[str, Mapping[str, Any]], source: str | Path
     integrator = params["solver"].get("integrator")
     if integrator not in INTEGRATORS:
         raise ConfigError(source, "solver.integrator", f"expected one of {', '.join(INTEGRATORS)}, got {integrator!r}")
+
+
+def tipping_pitch(vehicle: Mapping[str, Any], bend: float = 0.0, ext_front: float = 0.0,
+                  ext_rear: float = 0.0) -> tuple[float, float]:
+    """The static tipping angles [rad] of the vehicle held rigid in a configuration (bend angle
+    [rad], extensions [m]): the middle module's pitch, nose up and nose down, at which the centre
+    of mass passes over the contact of the rear (nose up) or the front (nose down) wheels, the
+    last support, as on a slope the vehicle stands on (the contact one wheel radius below the
+    axle, normal to the middle module). The masses sit at the axles (plant/model.py): each
+    module with its two wheels. Below zero when the centre of mass is already beyond that axle."""
+    spacing, r = vehicle["axle_spacing"], vehicle["wheel_radius"]
+    front_reach = spacing + ext_front
+    # axle centres in the middle module's frame (x along it, forward; z normal to it, up)
+    front = (front_reach * math.cos(bend), front_reach * math.sin(bend))
+    rear = (-(spacing + ext_rear), 0.0)
+    # three equal masses (a module and its wheels), the middle one at the origin
+    com_x, com_z = (front[0] + rear[0]) / 3.0, (front[1] + rear[1]) / 3.0
+    nose_up = math.atan2(com_x - rear[0], com_z - rear[1] + r)
+    nose_down = math.atan2(front[0] - com_x, com_z - front[1] + r)
+    return nose_up, nose_down
+
+
+# Dynamics (a drive's reaction, an impact, the contacts' give) take some of the static angle: a
+# run's pitch must stay this far short of the static tipping angle of its configuration.
+TIPPING_MARGIN = math.radians(10.0)
