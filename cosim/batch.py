@@ -66,7 +66,7 @@ PR_SET_PDEATHSIG = 1  # prctl option (linux/prctl.h)
 FAULT = "fault"
 # The parts whose code decides a run's result; the batch tooling itself does not.
 CODE_PARTS = ("interface", "plant", "controller", "controllers", "fmu", "cosim", "vehicles")
-TOOLING = {"batch.py", "course.py", "compare.py", "reference.py"}
+TOOLING = {"batch.py", "course.py", "compare.py", "reference.py", "envelope.py"}
 VERSIONED_PACKAGES = ("exudyn", "fmpy", "pythonfmu", "numpy", "scipy")
 # The dimension that says how big an obstacle is, for the plots.
 SIZE_OF = {"step": "height", "descent": "depth", "ditch": "width", "ramp": "rise"}
