@@ -8,7 +8,7 @@ its margin); and for each emergency stop the obstacle it stopped at, inside or o
 
     .venv/bin/python benchmarks/bench_envelope.py [--part capability|dense|both] [--workers 2]
         [--out results/batch/envelope] [--obstacles 0,3,12] [--frictions 0.3,0.5,0.7]
-        [--latencies 0,0.01,0.02] [--algorithms gauss-seidel,jacobi] [--dense-count 200]
+        [--latencies 0,0.01,0.02] [--algorithms gauss-seidel,jacobi] [--dense-count 200] [--report-only]
 
 Not part of the test suite: 342 capability runs and 200 courses take hours of CPU. The runs go
 through cosim.batch into --out: a second call skips the runs already complete (the same code),
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import io
+import json
 import math
 import sys
 from collections import Counter
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.batch import Run, expand_runs, load_sweep, run_batch
+from cosim.batch import RECORD_FILE, Run, expand_runs, load_sweep, run_batch
 from cosim.envelope import Verdict, classify_course
 from cosim.trajectory import read_trajectory
 from interface.config import REPO_ROOT
@@ -114,8 +114,13 @@ def floats(text: str) -> list[float]:
     return [float(v) for v in text.split(",")]
 
 
-def run_part(sweep, out: Path, workers: int, vehicle: dict) -> list[Result]:
+def run_part(sweep, out: Path, workers: int, vehicle: dict, report_only: bool) -> list[Result]:
     runs = expand_runs(sweep)
+    if report_only:  # the runs complete in `out` so far (their batch.json), none started
+        saved = [(run, out / run.run_id / RECORD_FILE) for run in runs]
+        done = [(run, json.loads(path.read_text())) for run, path in saved if path.is_file()]
+        print(f"{sweep.name}: {len(done)} of {len(runs)} runs complete in {out}", file=sys.stderr)
+        return [judge(run, record, out, vehicle) for run, record in done]
     print(f"{sweep.name}: {len(runs)} runs into {out}", file=sys.stderr, flush=True)
     records = run_batch(sweep, out_dir=out, workers=workers)
     return [judge(run, record, out, vehicle) for run, record in zip(runs, records)]
@@ -210,13 +215,15 @@ def main() -> int:
     parser.add_argument("--latencies", default="0,0.01,0.02", help="sensors.latency values [s]")
     parser.add_argument("--algorithms", default="gauss-seidel,jacobi")
     parser.add_argument("--dense-count", type=int, default=200)
+    parser.add_argument("--report-only", action="store_true", help="print the table of the runs complete so far")
     args = parser.parse_args()
     vehicle = load_vehicle()["vehicle"]
     out = Path(args.out)
     if args.part in ("capability", "both"):
-        print_capability(run_part(capability_sweep(args), out / "capability", args.workers, vehicle), args)
+        print_capability(run_part(capability_sweep(args), out / "capability", args.workers, vehicle,
+                                  args.report_only), args)
     if args.part in ("dense", "both"):
-        print_dense(run_part(dense_sweep(args), out / "dense", args.workers, vehicle))
+        print_dense(run_part(dense_sweep(args), out / "dense", args.workers, vehicle, args.report_only))
     return 0
 
 

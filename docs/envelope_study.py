@@ -1,0 +1,398 @@
+"""What the reference vehicle's geometry allows: scripted maneuvers on the plant (plant.Plant), no
+controller. Joint targets and wheel speeds are tracked by plain PD and speed loops on the joint
+sensors; every stage switch is taken from the ground truth (axle positions, normal forces), as in
+../shared/feasibility.md. The table it prints is docs/envelope.md's.
+
+    .venv/bin/python docs/envelope_study.py [--only step,descent,ditch,trench,ramp,step_on_ramp,spacing]
+        [--friction 0.3]
+
+Each maneuver is a list of stages; a stage holds its targets until its end condition holds, and
+fails the maneuver when it takes longer than its time limit. A maneuver succeeds when the rear
+axle is past the obstacle with all six wheels on the ground; it records the largest body pitch
+and the smallest margin to the static tipping angle of the frame's configuration
+(interface.vehicle.tipping_pitch).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from interface.scenario import obstacle_end, scenario_from_dict
+from interface.vehicle import TIPPING_MARGIN, tipping_pitch
+from plant import Plant, PlantError
+
+DT = 0.01
+CRUISE = 0.2             # m/s, wheel speed target while driving
+# The tracking loops (continuous PD at the 10 ms exchange step: well inside their stable range
+# for the front module's 9 kg m^2 about the bend and 24 kg on a prismatic drive).
+BEND_KP, BEND_KD = 4000.0, 400.0
+EXT_KP, EXT_KD = 20000.0, 1500.0
+# Wheel speed PI: K * dt / J stays below 2 for a wheel in the air (J = 0.04 kg m^2), so a lifted
+# wheel does not oscillate; the integral gives the torque a loaded wheel needs.
+WHEEL_K, WHEEL_KI, WHEEL_I_MAX = 7.0, 40.0, 60.0
+TOUCH = 40.0             # N: a wheel pair carries load
+VERBOSE = False          # trace every stage switch (--verbose)
+
+
+@dataclass
+class Targets:
+    """What a stage asks for: joint positions (None: that drive passive) and wheel speeds per
+    axle [rad/s] (None: free wheeling; 0: braked)."""
+    bend: float | None = 0.0
+    ext_front: float | None = 0.0
+    ext_rear: float | None = 0.0
+    wheels: tuple[float | None, float | None, float | None] = (None, None, None)
+
+
+@dataclass
+class Stage:
+    name: str
+    targets: Callable[[dict, dict], Targets]      # (outputs now, outputs when the stage began)
+    done: Callable[[dict, dict], bool]
+    limit: float = 20.0                           # s
+
+
+@dataclass
+class Outcome:
+    crossed: bool
+    failed_stage: str | None
+    time: float
+    max_pitch: float
+    tipping_margin: float
+    peak_bend_torque: float
+    notes: list[str] = field(default_factory=list)
+
+
+class Rig:
+    """The plant with tracking loops: targets in, ground truth and sensors out."""
+
+    def __init__(self, obstacles: list[dict], friction: float, goal_x: float):
+        self.scenario = scenario_from_dict({"name": "envelope study", "end_time": 600.0, "goal_x": goal_x,
+                                            "terrain": {"friction": friction, "obstacles": obstacles}})
+        self.vehicle = self.scenario.params["vehicle"]
+        self.r = self.vehicle["wheel_radius"]
+        self.plant = Plant(self.scenario)
+        self.out = self.plant.outputs()
+        self.max_pitch = 0.0
+        self.margin = math.inf
+        self.peak_bend_torque = 0.0
+        self.verbose = VERBOSE
+        self.wheel_integral = dict.fromkeys(range(1, 7), 0.0)
+
+    def step(self, t: Targets) -> dict:
+        o = self.out
+        commands = {}
+        for target, angle, rate, name, kp, kd in (
+                (t.bend, o["bend_angle"], o["bend_rate"], "torque_bend", BEND_KP, BEND_KD),
+                (t.ext_front, o["ext_front"], o["ext_front_rate"], "force_ext_front", EXT_KP, EXT_KD),
+                (t.ext_rear, o["ext_rear"], o["ext_rear_rate"], "force_ext_rear", EXT_KP, EXT_KD)):
+            commands[name] = 0.0 if target is None else kp * (target - angle) - kd * rate
+        for axle, speed in enumerate(t.wheels):
+            for wheel in (2 * axle + 1, 2 * axle + 2):
+                if speed is None:
+                    self.wheel_integral[wheel] = 0.0
+                    commands[f"wheel_torque_{wheel}"] = 0.0
+                    continue
+                error = speed - o[f"wheel_speed_{wheel}"]
+                self.wheel_integral[wheel] = max(-WHEEL_I_MAX, min(WHEEL_I_MAX, self.wheel_integral[wheel]
+                                                                     + WHEEL_KI * error * DT))
+                commands[f"wheel_torque_{wheel}"] = WHEEL_K * error + self.wheel_integral[wheel]
+        self.plant.set_inputs(commands)
+        self.plant.advance(DT)
+        self.out = o = self.plant.outputs()
+        self.peak_bend_torque = max(self.peak_bend_torque, min(abs(commands["torque_bend"]), 800.0))
+        self.max_pitch = max(self.max_pitch, abs(o["pitch"]), key=abs)
+        nose_up, nose_down = tipping_pitch(self.vehicle, o["bend_angle"], o["ext_front"], o["ext_rear"])
+        self.margin = min(self.margin, (nose_up if o["pitch"] >= 0 else nose_down) - TIPPING_MARGIN - abs(o["pitch"]))
+        return o
+
+    def run(self, stages: list[Stage]) -> Outcome:
+        try:
+            for stage in stages:
+                entry, start = dict(self.out), self.plant.time
+                entry["_start"] = start
+                if self.verbose:
+                    self.trace(stage.name)
+                while not stage.done(self.out, entry):
+                    if self.plant.time - start > stage.limit:
+                        return self._outcome(False, stage.name)
+                    if abs(self.out["pitch"]) > math.radians(80) or abs(self.out["roll"]) > math.radians(30):
+                        return self._outcome(False, f"{stage.name} (tipped over)")
+                    self.step(stage.targets(self.out, entry))
+                    if self.verbose and round(self.plant.time / DT) % 100 == 0:
+                        self.trace(f"  ({stage.name})")
+            return self._outcome(True, None)
+        except PlantError as error:
+            return self._outcome(False, f"plant: {error}")
+        finally:
+            self.plant.close()
+
+    def trace(self, what: str) -> None:
+        o = self.out
+        print(f"  {self.plant.time:6.2f} s {what:<24} x_front {o['x_front']:5.2f} x {o['x']:5.2f} x_rear "
+              f"{o['x_rear']:5.2f} z {o['z']:5.2f} pitch {math.degrees(o['pitch']):6.1f} bend "
+              f"{math.degrees(o['bend_angle']):6.1f} ext {o['ext_front']:.2f}/{o['ext_rear']:.2f} fn "
+              + "/".join(f"{o[f'fn_{2 * a + 1}'] + o[f'fn_{2 * a + 2}']:.0f}" for a in range(3)))
+
+    def _outcome(self, crossed: bool, failed: str | None) -> Outcome:
+        if self.verbose:
+            self.trace("end" if crossed else f"FAILED in {failed}")
+        return Outcome(crossed, failed, self.plant.time, self.max_pitch, self.margin, self.peak_bend_torque)
+
+    # ground truth the stages use
+    def front_z(self, o: dict) -> float:
+        return o["z"] + (self.vehicle["axle_spacing"] + o["ext_front"]) * math.sin(o["pitch"] + o["bend_angle"])
+
+    def rear_z(self, o: dict) -> float:
+        return o["z"] - (self.vehicle["axle_spacing"] + o["ext_rear"]) * math.sin(o["pitch"])
+
+
+def loaded(o: dict, axle: int) -> bool:
+    return o[f"fn_{2 * axle + 1}"] + o[f"fn_{2 * axle + 2}"] > TOUCH
+
+
+def drive(rig: Rig, until: Callable[[dict], bool], name: str, wheels=None, bend=0.0, ext_front=0.0, ext_rear=0.2,
+          limit: float = 30.0) -> Stage:
+    w = CRUISE / rig.r
+    return Stage(name, lambda o, e: Targets(bend=bend, ext_front=ext_front, ext_rear=ext_rear,
+                                           wheels=wheels if wheels is not None else (w, w, w)),
+                 lambda o, e: until(o), limit)
+
+
+def ramp_to(start: float, end: float, rate: float, elapsed: float) -> float:
+    """From start towards end at rate [per s]."""
+    step = rate * elapsed
+    return end if abs(end - start) <= step else start + math.copysign(step, end - start)
+
+
+# -- the maneuvers ------------------------------------------------------------------------------
+
+def moving(start_key: str, end: float, rate: float, rig: "Rig"):
+    """A joint target that moves from its value when the stage began towards `end` at `rate`."""
+    return lambda o, e: ramp_to(e[start_key], end, rate, rig.plant.time - e["_start"])
+
+
+def climb_stages(rig: Rig, wall: float, height: float, base: float = 0.0) -> list[Stage]:
+    """Climb a step of `height` whose wall stands at `wall`, from ground at `base`: feasibility.md's
+    sequence. The rear module extended (the counterweight); the front raised and extended over the
+    top and set down; the middle lifted by bending down against the braked rear; carried over the
+    edge and set down; the rear lifted by bending up about the middle axle and carried over."""
+    r, w = rig.r, CRUISE / rig.r
+    top = base + height
+    lift = math.asin(min(0.97, (height + 0.10) / 0.6))           # front wheel bottom clears the top
+    reach = math.asin(min(0.97, (height + 0.06) / 0.8))          # the same, extended
+    down = moving("bend_angle", math.radians(-85), 0.15, rig)
+    up = moving("bend_angle", math.radians(85), 0.15, rig)
+    held = lambda o, e: e["bend_angle"]  # noqa: E731
+    body_reach = rig.vehicle["module_length"] / 2 + 0.04  # the middle module's nose stays off the wall
+    return [
+        drive(rig, lambda o: o["x_front"] >= wall - r - 0.12, "approach"),
+        Stage("raise the front", lambda o, e: Targets(bend=ramp_to(e["bend_angle"], lift, 0.6, rig.plant.time - e["_start"]),
+                                                       ext_rear=0.2, wheels=(0.0, 0.0, 0.0)),
+              lambda o, e: o["bend_angle"] > lift - 0.03 and o["ext_rear"] > 0.18, 10.0),
+        Stage("extend the front", lambda o, e: Targets(bend=lift, ext_front=0.2, ext_rear=0.2, wheels=(None, 0.0, 0.0)),
+              lambda o, e: o["ext_front"] > 0.18, 10.0),
+        Stage("reach over the top", lambda o, e: Targets(bend=ramp_to(lift, reach, 0.3, rig.plant.time - e["_start"]),
+                                                          ext_front=0.2, ext_rear=0.2, wheels=(None, w, w)),
+              lambda o, e: o["x_front"] >= wall + r + 0.15
+              or (o["x"] >= wall - body_reach and o["x_front"] >= wall + r + 0.03), 20.0),
+        Stage("set the front down", lambda o, e: Targets(bend=down(o, e), ext_front=0.2, ext_rear=0.2,
+                                                          wheels=(0.0, 0.0, 0.0)),
+              lambda o, e: loaded(o, 0), 10.0),
+        Stage("lift the middle", lambda o, e: Targets(bend=down(o, e), ext_front=0.2, ext_rear=0.2,
+                                                       wheels=(0.0, None, None)),
+              lambda o, e: o["z"] - r > top + 0.04, 15.0),
+        Stage("carry the middle over", lambda o, e: Targets(bend=held(o, e), ext_front=0.2, ext_rear=0.2,
+                                                             wheels=(w, None, w)),
+              lambda o, e: o["x"] >= wall + 0.15, 20.0),
+        Stage("set the middle down", lambda o, e: Targets(bend=up(o, e), ext_front=0.2, ext_rear=0.2,
+                                                           wheels=(None, None, 0.0)),
+              lambda o, e: loaded(o, 1), 10.0),
+        Stage("retract the rear", lambda o, e: Targets(bend=held(o, e), ext_front=0.2, ext_rear=0.0,
+                                                        wheels=(0.0, 0.0, None)),
+              lambda o, e: o["ext_rear"] < 0.01, 10.0),
+        Stage("rear to the wall", lambda o, e: Targets(bend=held(o, e), ext_front=0.2, ext_rear=0.0, wheels=(w, w, None)),
+              lambda o, e: o["x_rear"] >= wall - r - 0.03, 20.0),
+        Stage("lift the rear", lambda o, e: Targets(bend=up(o, e), ext_front=0.2, ext_rear=0.0, wheels=(w / 2, None, None)),
+              lambda o, e: rig.rear_z(o) - r > top + 0.04, 20.0),
+        Stage("carry the rear over", lambda o, e: Targets(bend=held(o, e), ext_front=0.2, ext_rear=0.0,
+                                                           wheels=(w, w, None)),
+              lambda o, e: o["x_rear"] >= wall + 0.15, 20.0),
+        Stage("level out", lambda o, e: Targets(bend=moving("bend_angle", 0.0, 0.15, rig)(o, e), ext_front=0.0,
+                                                 ext_rear=0.0, wheels=(0.0, 0.0, None)),
+              lambda o, e: abs(o["bend_angle"]) < 0.03 and all(loaded(o, a) for a in range(3))
+              and o["ext_front"] < 0.02 and o["ext_rear"] < 0.02, 15.0),
+    ]
+
+
+def descent_stages(rig: Rig, edge: float, depth: float) -> list[Stage]:
+    """Down a drop of `depth` at `edge`: feasibility.md's variant. The rear extended, the front
+    retracted and level up to the edge; the front lowered with the bend and extended onto the lower
+    ground; the middle carried over the edge hanging and lowered by bending back; the rear rolled
+    off with a soft (passive) bend."""
+    r, w = rig.r, CRUISE / rig.r
+    down = moving("bend_angle", math.radians(-85), 0.2, rig)
+    up = moving("bend_angle", math.radians(85), 0.12, rig)
+    held = lambda o, e: e["bend_angle"]  # noqa: E731
+    return [
+        drive(rig, lambda o: o["x"] >= edge - 0.05 - rig.vehicle["axle_spacing"], "to the edge"),
+        Stage("extend the rear", lambda o, e: Targets(bend=0.0, ext_front=0.0, ext_rear=0.2, wheels=(0.0, 0.0, 0.0)),
+              lambda o, e: o["ext_rear"] > 0.18, 10.0),
+        drive(rig, lambda o: o["x"] >= edge - 0.05, "front over the edge", wheels=(None, w, w)),
+        Stage("lower the front", lambda o, e: Targets(bend=down(o, e), ext_front=0.2, ext_rear=0.2,
+                                                       wheels=(None, 0.0, 0.0)),
+              lambda o, e: loaded(o, 0), 15.0),
+        Stage("carry the middle over", lambda o, e: Targets(bend=held(o, e), ext_front=0.2, ext_rear=0.2,
+                                                             wheels=(w, None, w)),
+              lambda o, e: o["x"] >= edge + 0.25, 20.0),
+        Stage("lower the middle", lambda o, e: Targets(bend=up(o, e), ext_front=0.2, ext_rear=0.2,
+                                                        wheels=(None, None, 0.0)),
+              lambda o, e: loaded(o, 1), 15.0),
+        Stage("roll the rear off", lambda o, e: Targets(bend=None, ext_front=0.2, ext_rear=0.0, wheels=(w, w, w)),
+              lambda o, e: o["x_rear"] >= edge + r and loaded(o, 2), 30.0),
+        Stage("level out", lambda o, e: Targets(bend=moving("bend_angle", 0.0, 0.3, rig)(o, e), ext_front=0.0,
+                                                 ext_rear=0.0, wheels=(0.0, 0.0, 0.0)),
+              lambda o, e: abs(o["bend_angle"]) < 0.03 and all(loaded(o, a) for a in range(3)), 15.0),
+    ]
+
+
+def roll_through_stages(rig: Rig, far_x: float) -> list[Stage]:
+    """Drive through with all six wheels at the cruise speed, frame retracted, the bend passive
+    (the wheels follow the ground), until the rear axle is past `far_x`."""
+    w = CRUISE / rig.r
+    return [Stage("roll through", lambda o, e: Targets(bend=None, ext_front=0.0, ext_rear=0.0, wheels=(w, w, w)),
+                  lambda o, e: o["x_rear"] >= far_x + 0.3, 60.0)]
+
+
+def hold_stage(rig: Rig, seconds: float, drift: dict) -> Stage:
+    """Every wheel braked for `seconds`; records how far the middle axle moved (drift['m'])."""
+    def done(o, e):
+        drift["m"] = abs(o["x"] - e["x"])
+        return rig.plant.time - e["_start"] >= seconds
+    return Stage("hold", lambda o, e: Targets(bend=0.0, ext_front=0.0, ext_rear=0.0, wheels=(0.0, 0.0, 0.0)),
+                 done, seconds + 1.0)
+
+
+def ditch_stages(rig: Rig, edge: float, width: float) -> list[Stage]:
+    """Across a ditch bridged by the frame, its bottom never touched: feasibility.md's sequence.
+    The rear extended and the bend held straight; the middle axle at the near edge; the front
+    extended onto the far side; carried over with the middle wheels hanging; the rear retracted
+    and carried over hanging."""
+    r, w = rig.r, CRUISE / rig.r
+    far = edge + width
+    straight = lambda o, e: 0.0  # noqa: E731
+    return [
+        drive(rig, lambda o: o["x_front"] >= edge - r - 0.3, "approach", ext_rear=0.0),
+        Stage("extend the rear", lambda o, e: Targets(bend=0.0, ext_front=0.0, ext_rear=0.2, wheels=(0.0, 0.0, 0.0)),
+              lambda o, e: o["ext_rear"] > 0.18, 10.0),
+        drive(rig, lambda o: o["x"] >= edge - 0.08, "middle to the edge", wheels=(None, w, w)),
+        Stage("extend the front", lambda o, e: Targets(bend=straight(o, e), ext_front=0.2, ext_rear=0.2,
+                                                        wheels=(None, 0.0, 0.0)),
+              lambda o, e: o["ext_front"] > 0.18, 10.0),
+        Stage("carry the middle over", lambda o, e: Targets(bend=0.0, ext_front=0.2, ext_rear=0.2, wheels=(w, None, w)),
+              lambda o, e: o["x"] >= far + 0.1, 20.0),
+        Stage("retract the rear", lambda o, e: Targets(bend=0.0, ext_front=0.2, ext_rear=0.0, wheels=(0.0, 0.0, None)),
+              lambda o, e: o["ext_rear"] < 0.02, 10.0),
+        Stage("carry the rear over", lambda o, e: Targets(bend=0.0, ext_front=0.2, ext_rear=0.0, wheels=(w, w, None)),
+              lambda o, e: o["x_rear"] >= far + 0.1, 20.0),
+        Stage("level out", lambda o, e: Targets(bend=0.0, ext_front=0.0, ext_rear=0.0, wheels=(0.0, 0.0, 0.0)),
+              lambda o, e: all(loaded(o, a) for a in range(3)) and o["ext_front"] < 0.02, 15.0),
+    ]
+
+
+def trial(obstacles: list[dict], stages_of: Callable[[Rig], list[Stage]], friction: float) -> Outcome:
+    last = obstacles[-1]
+    rig = Rig(obstacles, friction, goal_x=obstacle_end(last) + 3.0)
+    return rig.run(stages_of(rig))
+
+
+def ramp(x: float, angle_deg: float, length: float) -> dict:
+    return {"type": "ramp", "x": x, "length": length, "rise": round(length * math.tan(math.radians(angle_deg)), 4)}
+
+
+def cases(friction: float) -> list[tuple[str, str, list[dict], Callable[[Rig], list[Stage]]]]:
+    """(group, label, obstacles, stages) of every maneuver of the study."""
+    X = 2.5
+    found = []
+    for h in (0.10, 0.25, 0.40, 0.50, 0.56, 0.60, 0.65, 0.70):
+        found.append(("step", f"step {h:.2f} m", [{"type": "step", "x": X, "height": h}],
+                      lambda rig, h=h: climb_stages(rig, X, h)))
+    for d in (0.25, 0.40, 0.50, 0.56, 0.60, 0.70):
+        found.append(("descent", f"drop {d:.2f} m", [{"type": "descent", "x": X, "depth": d}],
+                      lambda rig, d=d: descent_stages(rig, X, d)))
+    for width in (0.3, 0.5, 0.7, 0.75, 0.8, 0.9):
+        found.append(("ditch", f"ditch {width:.2f} m x 0.60 m", [{"type": "ditch", "x": X, "depth": 0.6, "width": width}],
+                      lambda rig, width=width: ditch_stages(rig, X, width)))
+    for width in (0.8, 1.0, 1.5, 2.0):
+        for depth in (0.10, 0.15, 0.20, 0.25, 0.30):
+            found.append(("trench", f"trench {width:.1f} m x {depth:.2f} m, rolled through",
+                          [{"type": "ditch", "x": X, "depth": depth, "width": width}],
+                          lambda rig, far=X + width: roll_through_stages(rig, far)))
+    for width, depth in ((1.5, 0.4), (2.0, 0.4), (2.0, 0.56)):
+        found.append(("trench", f"trench {width:.1f} m x {depth:.2f} m, down then up",
+                      [{"type": "descent", "x": X, "depth": depth}, {"type": "step", "x": X + width, "height": depth}],
+                      lambda rig, width=width, depth=depth: descent_stages(rig, X, depth)
+                      + climb_stages(rig, X + width, depth, base=-depth)))
+    for angle in (10.0, 15.0, 20.0):
+        for sign, way in ((1, "up"), (-1, "down")):
+            drift: dict = {}
+            found.append(("ramp", f"ramp {way} {angle:.0f} deg, then held 10 s on it",
+                          [ramp(X, sign * angle, 3.0)],
+                          lambda rig, drift=drift: [drive(rig, lambda o: o["x_rear"] >= X + 0.3, "onto the ramp",
+                                                          ext_rear=0.0, bend=None),
+                                                    hold_stage(rig, 10.0, drift)]))
+            HOLD_DRIFT[found[-1][1]] = drift
+    for angle, h in ((10.0, 0.25), (15.0, 0.25), (10.0, 0.40)):
+        half = 1.5
+        rise = round(half * math.tan(math.radians(angle)), 4)
+        found.append(("step on ramp", f"step {h:.2f} m half way up a {angle:.0f} deg ramp",
+                      [ramp(X, angle, half), {"type": "step", "x": X + half, "height": h}, ramp(X + half, angle, half)],
+                      lambda rig, h=h, rise=rise: climb_stages(rig, X + half, h, base=rise)))
+    found.append(("step on ramp", "step 0.25 m 1 m past the top of a 10 deg ramp",
+                  [ramp(X, 10.0, 1.5), {"type": "step", "x": X + 2.5, "height": 0.25}],
+                  lambda rig: climb_stages(rig, X + 2.5, 0.25, base=round(1.5 * math.tan(math.radians(10)), 4))))
+    for gap in (0.3, 0.8, 1.5):
+        found.append(("spacing", f"two 0.20 m steps {gap} m apart",
+                      [{"type": "step", "x": X, "height": 0.2}, {"type": "step", "x": X + gap, "height": 0.2}],
+                      lambda rig, gap=gap: climb_stages(rig, X, 0.2) + climb_stages(rig, X + gap, 0.2, base=0.2)))
+    found.append(("spacing", "ditch 0.50 m, drop 0.35 m 1.2 m later",
+                  [{"type": "ditch", "x": X, "depth": 0.6, "width": 0.5}, {"type": "descent", "x": X + 1.7, "depth": 0.35}],
+                  lambda rig: ditch_stages(rig, X, 0.5) + descent_stages(rig, X + 1.7, 0.35)))
+    return found
+
+
+HOLD_DRIFT: dict[str, dict] = {}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--friction", type=float, default=0.3)
+    parser.add_argument("--only", help="comma-separated groups: step, descent, ditch, trench, ramp, step on ramp, "
+                                       "spacing")
+    parser.add_argument("--match", help="only the cases whose label contains this")
+    parser.add_argument("--verbose", action="store_true")
+    args = parser.parse_args()
+    global VERBOSE
+    VERBOSE = args.verbose
+    groups = set(args.only.split(",")) if args.only else None
+    print(f"friction {args.friction}; pitch and the margin to the static tipping angle (less "
+          f"{math.degrees(TIPPING_MARGIN):.0f} deg) in deg")
+    print(f"{'group':<13} {'case':<46} {'result':<34} {'time':>6} {'pitch':>6} {'margin':>6} {'bend N m':>8}")
+    for group, label, obstacles, stages_of in cases(args.friction):
+        if (groups and group not in groups) or (args.match and args.match not in label):
+            continue
+        outcome = trial(obstacles, stages_of, args.friction)
+        result = "crossed" if outcome.crossed else f"failed: {outcome.failed_stage}"
+        if label in HOLD_DRIFT and outcome.crossed:
+            result = f"held, moved {100 * HOLD_DRIFT[label]['m']:.1f} cm in 10 s"
+        print(f"{group:<13} {label:<46} {result:<34} {outcome.time:6.1f} {math.degrees(outcome.max_pitch):6.1f} "
+              f"{math.degrees(outcome.tipping_margin):6.1f} {outcome.peak_bend_torque:8.0f}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
