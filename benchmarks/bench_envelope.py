@@ -5,6 +5,8 @@ envelope (cosim/envelope.py, docs/envelope.md) says it must: completed inside it
 stop with the front axle short of the edge outside it; the largest body pitch against the static
 tipping angle of the frame's configuration at that moment (interface.vehicle.tipping_pitch, less
 its margin); and for each emergency stop the obstacle it stopped at, inside or outside the envelope.
+Where the study has not settled an obstacle, either ending (completed, or a stop short of the
+edge) counts as expected.
 
     .venv/bin/python benchmarks/bench_envelope.py [--part capability|dense|both] [--workers 2]
         [--out results/batch/envelope] [--obstacles 0,3,12] [--frictions 0.3,0.5,0.7]
@@ -27,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.batch import RECORD_FILE, Run, expand_runs, load_sweep, run_batch
-from cosim.envelope import Verdict, classify_course
+from cosim.envelope import classify_course, course_inside
 from cosim.trajectory import read_trajectory
 from interface.config import REPO_ROOT
 from interface.scenario import obstacle_end
@@ -37,6 +39,7 @@ from interface.vehicle import TIPPING_MARGIN, load_vehicle, tipping_pitch
 CAPABILITY = REPO_ROOT / "sweeps" / "capability.toml"
 DENSE = REPO_ROOT / "sweeps" / "dense_courses.toml"
 EMERGENCY_STOP = MODES.index("emergency_stop")
+PLACE = {True: "inside the envelope", False: "outside the envelope", None: "not settled by the study"}
 # One letter per run in the capability table.
 LETTERS = {"as expected": ".", "completed": "C", "emergency_stop": "S", "stop past the edge": "E",
            "timeout": "T", "tipped_over": "X", "fault": "F"}
@@ -66,7 +69,7 @@ def tipping_margins(rows, vehicle) -> np.ndarray:
 def judge(run: Run, record: dict, out: Path, vehicle: dict) -> Result:
     outcome = record["outcome"] or "fault"
     verdicts = classify_course(run.obstacles)
-    inside = all(v.inside for v in verdicts)
+    inside = course_inside(verdicts)
     trajectory = out / run.run_id / "trajectory.csv"
     rows = read_trajectory(trajectory) if trajectory.is_file() else None
     if rows is None or len(rows) == 0:
@@ -85,11 +88,11 @@ def judge(run: Run, record: dict, out: Path, vehicle: dict) -> Result:
         front_short = float(rows["x_front"][first:].max()) < obstacle["x"]
         stop = (f"stopped at t = {rows['time'][first]:.1f} s, front axle at x = {x_front:.2f} m "
                 f"({'short of' if front_short else 'past'} the edge at {obstacle['x']:.2f} m), obstacle {index}: "
-                f"{verdict.why} -> {'inside' if verdict.inside else 'outside'} the envelope")
-    if inside:
-        verdict_text = "as expected" if outcome == "completed" else outcome
+                f"{verdict.why} -> {PLACE[verdict.inside]}")
+    if outcome == "completed":
+        verdict_text = "as expected" if inside is not False else outcome
     elif outcome == "emergency_stop":
-        verdict_text = "as expected" if front_short else "stop past the edge"
+        verdict_text = "stop past the edge" if not front_short else "as expected" if inside is not True else outcome
     else:
         verdict_text = outcome
     return Result(run, outcome, verdict_text, max_pitch, float(margins.min()), stop)
@@ -148,7 +151,7 @@ def print_capability(results: list[Result], args) -> None:
     print(header)
     for case, cells in by_case.items():
         sample = next(iter(next(iter(cells.values())).values()))
-        inside = all(v.inside for v in classify_course(sample.run.obstacles))
+        inside = {True: "inside", False: "outside", None: "open"}[course_inside(classify_course(sample.run.obstacles))]
         letters = []
         for column in columns:
             by_friction = cells.get(column, {})
@@ -157,7 +160,7 @@ def print_capability(results: list[Result], args) -> None:
         all_results = [r for c in cells.values() for r in c.values()]
         pitch = max(abs(r.max_pitch) for r in all_results)
         margin = min(r.tipping_margin for r in all_results)
-        print(f"{case:<34} {'inside' if inside else 'outside':<8} {' '.join(letters)}  {math.degrees(pitch):6.1f} deg"
+        print(f"{case:<34} {inside:<8} {' '.join(letters)}  {math.degrees(pitch):6.1f} deg"
               f"  {math.degrees(margin):6.1f} deg")
     print_totals(results)
 

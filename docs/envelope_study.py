@@ -193,7 +193,7 @@ def climb_stages(rig: Rig, wall: float, height: float, base: float = 0.0) -> lis
         drive(rig, lambda o: o["x_front"] >= wall - r - 0.12, "approach"),
         Stage("raise the front", lambda o, e: Targets(bend=ramp_to(e["bend_angle"], lift, 0.6, rig.plant.time - e["_start"]),
                                                        ext_rear=0.2, wheels=(0.0, 0.0, 0.0)),
-              lambda o, e: o["bend_angle"] > lift - 0.03 and o["ext_rear"] > 0.18, 10.0),
+              lambda o, e: o["bend_angle"] > lift - 0.06 and o["ext_rear"] > 0.18, 10.0),
         Stage("extend the front", lambda o, e: Targets(bend=lift, ext_front=0.2, ext_rear=0.2, wheels=(None, 0.0, 0.0)),
               lambda o, e: o["ext_front"] > 0.18, 10.0),
         Stage("reach over the top", lambda o, e: Targets(bend=ramp_to(lift, reach, 0.3, rig.plant.time - e["_start"]),
@@ -318,7 +318,9 @@ def cases(friction: float) -> list[tuple[str, str, list[dict], Callable[[Rig], l
     """(group, label, obstacles, stages) of every maneuver of the study."""
     X = 2.5
     found = []
-    for h in (0.10, 0.25, 0.40, 0.50, 0.56, 0.60, 0.65, 0.70):
+    found.append(("step", "step 0.10 m, rolled over (all six wheels driven)", [{"type": "step", "x": X, "height": 0.1}],
+                  lambda rig: roll_through_stages(rig, X)))
+    for h in (0.05, 0.10, 0.25, 0.40, 0.50, 0.56, 0.60, 0.65, 0.70):
         found.append(("step", f"step {h:.2f} m", [{"type": "step", "x": X, "height": h}],
                       lambda rig, h=h: climb_stages(rig, X, h)))
     for d in (0.25, 0.40, 0.50, 0.56, 0.60, 0.70):
@@ -327,12 +329,7 @@ def cases(friction: float) -> list[tuple[str, str, list[dict], Callable[[Rig], l
     for width in (0.3, 0.5, 0.7, 0.75, 0.8, 0.9):
         found.append(("ditch", f"ditch {width:.2f} m x 0.60 m", [{"type": "ditch", "x": X, "depth": 0.6, "width": width}],
                       lambda rig, width=width: ditch_stages(rig, X, width)))
-    for width in (0.8, 1.0, 1.5, 2.0):
-        for depth in (0.10, 0.15, 0.20, 0.25, 0.30):
-            found.append(("trench", f"trench {width:.1f} m x {depth:.2f} m, rolled through",
-                          [{"type": "ditch", "x": X, "depth": depth, "width": width}],
-                          lambda rig, far=X + width: roll_through_stages(rig, far)))
-    for width, depth in ((1.5, 0.4), (2.0, 0.4), (2.0, 0.56)):
+    for width, depth in ((1.2, 0.3), (1.8, 0.3), (2.0, 0.4), (2.0, 0.56)):
         found.append(("trench", f"trench {width:.1f} m x {depth:.2f} m, down then up",
                       [{"type": "descent", "x": X, "depth": depth}, {"type": "step", "x": X + width, "height": depth}],
                       lambda rig, width=width, depth=depth: descent_stages(rig, X, depth)
