@@ -23,5 +23,6 @@ test: setup
 test-all: setup
 	$(PY) -m pytest -q -m ''
 
+# bench_envelope.py (the issue 10 targets: hours of CPU) is left out: run it by hand.
 bench: setup
-	for b in benchmarks/*.py; do $(PY) $$b || exit 1; done
+	for b in $(filter-out benchmarks/bench_envelope.py,$(wildcard benchmarks/*.py)); do $(PY) $$b || exit 1; done
