@@ -9,7 +9,7 @@ Where the study has not settled an obstacle, either ending (completed, or a stop
 edge) counts as expected.
 
     .venv/bin/python benchmarks/bench_envelope.py [--part capability|dense|both] [--workers 2]
-        [--out results/batch/envelope] [--obstacles 0,3,12] [--frictions 0.3,0.5,0.7]
+        [--out ./results/batch/envelope] [--obstacles 0,3,12] [--frictions 0.3,0.5,0.7]
         [--latencies 0,0.01,0.02] [--algorithms gauss-seidel,jacobi] [--dense-count 200] [--report-only]
 
 Not part of the test suite: 342 capability runs and 200 courses take hours of CPU. The runs go
@@ -30,14 +30,14 @@ import numpy as np
 
 from cosim.batch import RECORD_FILE, Run, expand_runs, load_sweep, run_batch
 from cosim.envelope import classify_course, course_inside
-from cosim.trajectory import read_trajectory
-from interface.config import REPO_ROOT
+from cosim.master.trajectory import read_trajectory
+from interface.resources import data_file
 from interface.scenario import obstacle_end
 from interface.signals import MODES
 from interface.vehicle import TIPPING_MARGIN, load_vehicle, tipping_pitch
 
-CAPABILITY = REPO_ROOT / "sweeps" / "capability.toml"
-DENSE = REPO_ROOT / "sweeps" / "dense_courses.toml"
+CAPABILITY = data_file("sweeps", "capability.toml")
+DENSE = data_file("sweeps", "dense_courses.toml")
 EMERGENCY_STOP = MODES.index("emergency_stop")
 PLACE = {True: "inside the envelope", False: "outside the envelope", None: "not settled by the study"}
 # One letter per run in the capability table.
@@ -212,7 +212,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--part", choices=("capability", "dense", "both"), default="both")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--out", default=str(REPO_ROOT / "results" / "batch" / "envelope"))
+    parser.add_argument("--out", default=str(Path.cwd() / "results" / "batch" / "envelope"))
     parser.add_argument("--obstacles", help="indices into capability.toml's obstacle list (default: all 19)")
     parser.add_argument("--frictions", default="0.3,0.5,0.7")
     parser.add_argument("--latencies", default="0,0.01,0.02", help="sensors.latency values [s]")

@@ -7,7 +7,7 @@ import pytest
 from cosim.batch import expand_runs, load_sweep
 from cosim.envelope import (DESCENT_MAX, DITCH_WIDTH_MAX, RAMP_MAX_DEG, STEP_MAX, classify, classify_course,
                             course_inside)
-from interface.config import REPO_ROOT
+from interface.resources import data_file
 
 
 @pytest.mark.parametrize("obstacle, inside", [
@@ -52,7 +52,7 @@ def test_a_gap_shorter_than_the_least_level_ground_is_outside_and_a_step_on_a_ra
 
 
 def test_no_dense_course_leaves_the_envelope_and_the_delays_and_frictions_are_the_issues():
-    runs = expand_runs(load_sweep(REPO_ROOT / "sweeps" / "dense_courses.toml"))
+    runs = expand_runs(load_sweep(data_file("sweeps", "dense_courses.toml")))
     assert len(runs) == 200 and len({r.values["course.seed"] for r in runs}) == 200
     settled = 0
     for run in runs:
