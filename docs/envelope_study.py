@@ -1,10 +1,10 @@
 """What the reference vehicle's geometry allows: scripted maneuvers on the plant (plant.Plant), no
-controller. Joint targets and wheel speeds are tracked by plain PD and speed loops on the joint
+controller. Joint targets are tracked by PD loops and wheel speeds by PI loops on the joint
 sensors; every stage switch is taken from the ground truth (axle positions, normal forces), as in
-../shared/feasibility.md. The table it prints is docs/envelope.md's.
+../shared/feasibility.md. The table it prints is docs/envelope.md's (about 10 minutes of CPU).
 
-    .venv/bin/python docs/envelope_study.py [--only step,descent,ditch,trench,ramp,step_on_ramp,spacing]
-        [--friction 0.3]
+    .venv/bin/python docs/envelope_study.py [--only step,descent,ditch,trench,ramp,"step on ramp",spacing]
+        [--match TEXT] [--friction 0.3] [--verbose]
 
 Each maneuver is a list of stages; a stage holds its targets until its end condition holds, and
 fails the maneuver when it takes longer than its time limit. A maneuver succeeds when the rear
@@ -17,9 +17,7 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
-
-import numpy as np
+from dataclasses import dataclass
 
 from interface.scenario import obstacle_end, scenario_from_dict
 from interface.vehicle import TIPPING_MARGIN, tipping_pitch
@@ -64,7 +62,6 @@ class Outcome:
     max_pitch: float
     tipping_margin: float
     peak_bend_torque: float
-    notes: list[str] = field(default_factory=list)
 
 
 class Rig:
