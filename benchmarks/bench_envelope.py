@@ -70,9 +70,9 @@ def judge(run: Run, record: dict, out: Path, vehicle: dict) -> Result:
     outcome = record["outcome"] or "fault"
     verdicts = classify_course(run.obstacles)
     inside = course_inside(verdicts)
-    trajectory = out / run.run_id / "trajectory.csv"
-    rows = read_trajectory(trajectory) if trajectory.is_file() else None
-    if rows is None or len(rows) == 0:
+    try:
+        rows = read_trajectory(out / run.run_id / "trajectory.csv")
+    except (OSError, ValueError):  # the run left no rows (a fault before its first step)
         return Result(run, outcome, "fault", math.nan, math.nan, None)
     margins = tipping_margins(rows, vehicle)
     max_pitch = float(rows["pitch"][np.argmax(np.abs(rows["pitch"]))])
