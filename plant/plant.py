@@ -12,6 +12,7 @@ from interface.signals import COMMAND_NAMES, GROUND_TRUTH_NAMES, PLANT_OUTPUTS, 
 
 from . import model as m
 from .exudyn_build import exu
+from .latency import SensorDelay
 from .terrain import Profile
 
 # A coordinate beyond this [m or rad], or the base moving faster than this [m/s] (the vehicle
@@ -143,6 +144,7 @@ class Plant:
         # (link, lower and upper limit, margin) of each joint stop
         self._stops = [(link, lower, upper, STOP_MARGIN["angular" if link == m.BEND else "linear"])
                        for link, lower, upper, _, _ in m.joint_stops(vehicle)]
+        self._sensor_delay = SensorDelay(sensors["latency"], self._step, scenario.source)
 
         self._container = exu.SystemContainer()
         self._mbs = self._container.AddSystem()
@@ -159,7 +161,7 @@ class Plant:
         self._command_jumps = (COMMAND_JUMP * self._model.drive_limits).tolist()
         self._steps_done = 0
         self._closed = False
-        self._outputs = self._measure()
+        self._outputs = self._delay_sensors(self._measure())
 
     # -- the step interface -------------------------------------------------------------
     @property
@@ -204,7 +206,7 @@ class Plant:
                 raise PlantError(f"solver diverged between t = {start_time:.4f} s and {end_time:.4f} s")
             self._rescue(start_state, start_time, end_time)
         self._steps_done += steps
-        self._outputs = self._measure()
+        self._outputs = self._delay_sensors(self._measure())
 
     @property
     def body_contact_on(self) -> bool:
@@ -385,6 +387,13 @@ class Plant:
 
     def _coordinates(self) -> np.ndarray:
         return np.asarray(self._mbs.systemData.GetODE2Coordinates())
+
+    def _delay_sensors(self, measured: dict[str, float]) -> dict[str, float]:
+        """The outputs with every sensor reading as [sensors].latency ago; ground truth is now."""
+        if not self._sensor_delay.active:
+            return measured
+        sensors = self._sensor_delay.delayed(self._steps_done, {name: measured[name] for name in SENSOR_NAMES})
+        return {**measured, **sensors}
 
     def _measure(self) -> dict[str, float]:
         """Every output at the current state; noise and dropout drawn once per sample. Also

@@ -37,8 +37,10 @@ def oscillator(fmus, ssp_dir, **ssp_options):
                      step_size=STEP, stop_time=STOP, **ssp_options)
 
 
-def plant_controller_ssp(project_fmus, ssp_dir, plant="exudyn", controller="situational"):
-    return write_project_ssp(ssp_dir, FLAT.read_text(), plant, controller, fmu_dir=project_fmus.out_dir, stop_time=1.0)
+def plant_controller_ssp(project_fmus, ssp_dir, plant="exudyn", controller="situational", scenario_text=None):
+    """The project SSP of plant and controller on flat ground (or the scenario `scenario_text`)."""
+    return write_project_ssp(ssp_dir, scenario_text or FLAT.read_text(), plant, controller,
+                             fmu_dir=project_fmus.out_dir, stop_time=1.0)
 
 
 def run_libcosim(ssp_dir, component, variables, n_steps):

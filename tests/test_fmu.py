@@ -19,7 +19,7 @@ from cosim.master import simulate_ssp
 from cosim.master.trajectory import read_trajectory
 from fmu.build import PROJECT_FMUS, build_fmu
 from fmus.catalog import SOURCES
-from interface.config import REPO_ROOT
+from interface.config import REPO_ROOT, parse_toml
 from systems import FLAT, plant_controller_ssp
 from interface.signals import (COMMANDS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS,
                                SENSORS)
@@ -115,14 +115,17 @@ def test_the_variants_swap_in_by_fmu_override(project_fmus, tmp_path, swap):
     assert summary["components"][next(iter(swap))] == str(next(iter(overrides.values())))
 
 
-def test_gauss_seidel_through_the_fmus_equals_the_in_process_loop(project_fmus, tmp_path):
+@pytest.mark.parametrize("sensors", ["", "[sensors]\nlatency = 0.02\n"], ids=["no latency", "20 ms latency"])
+def test_gauss_seidel_through_the_fmus_equals_the_in_process_loop(project_fmus, tmp_path, sensors):
     """Controller first, then plant, each macro step: the order of cosim.standalone's loop. The FMU
-    layer must change nothing: every plant output agrees exactly."""
+    layer must change nothing: every plant output agrees exactly (with a sensor latency too: the
+    FMU's plant reads it from the same scenario)."""
     from controller import Controller, load_settings
     from cosim.standalone import simulate_standalone
-    from interface.scenario import load_scenario
+    from interface.scenario import scenario_from_dict
 
-    scenario = load_scenario(FLAT)
+    text = FLAT.read_text() + sensors
+    scenario = scenario_from_dict(parse_toml(text, FLAT), source=FLAT)
     settings = load_settings(scenario.params, scenario.speed, overrides=scenario.controller,
                              overrides_source=scenario.source)
     direct = []
@@ -131,7 +134,7 @@ def test_gauss_seidel_through_the_fmus_equals_the_in_process_loop(project_fmus, 
         direct.append([t, *(row[s.name] for s in PLANT_OUTPUTS)])
 
     simulate_standalone(scenario, Controller(settings), 0.01, keep, should_stop=lambda: len(direct) > 100)
-    ssp = plant_controller_ssp(project_fmus, tmp_path / "ssp")
+    ssp = plant_controller_ssp(project_fmus, tmp_path / "ssp", scenario_text=text)
     assert simulate_ssp(ssp, algorithm="gauss-seidel", out_dir=tmp_path / "run")["outcome"] == "completed"
     rows = read_trajectory(tmp_path / "run" / "trajectory.csv")
     direct = np.array(direct)
