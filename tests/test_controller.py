@@ -9,7 +9,10 @@ import pytest
 
 from controller import Controller, load_settings
 from controller.estimates import estimate
-from controller.situational import DITCH_CROSSING, EMERGENCY_STOP, NOMINAL, STEP_CLIMB, STEP_DESCENT
+from controller.estimates import rear_estimate
+from controller.modes import STAGES, descent
+from controller.stage import (DITCH_CROSSING, EMERGENCY_STOP, NOMINAL, STEP_CLIMB, STEP_DESCENT, DitchObstacle,
+                              DropObstacle, StepObstacle, Switch)
 from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, MODES, SENSOR_NAMES
 from interface.vehicle import load_vehicle
 
@@ -90,7 +93,7 @@ def run(ctrl, vehicle, steps, t0=0.0, until=None):
         out = ctrl.step(t0 + k * PERIOD, vehicle.sensors())
         vehicle.follow(ctrl)
         if until is not None and until(out):
-            return out, t0 + k * PERIOD
+            return out, t0 + (k + 1) * PERIOD   # the time of the next step
     return out, t0 + steps * PERIOD
 
 
@@ -196,8 +199,8 @@ def test_a_drop_starts_the_descent_or_the_emergency_stop_beyond_056(depth, mode)
     assert out["mode"] == mode
     assert vehicle.x + SPACING < edge  # the front axle never past the edge
     if mode == STEP_DESCENT:
-        assert ctrl.obstacle["depth"] == pytest.approx(depth, abs=1e-6)
-        assert ctrl.obstacle["edge_x"] == pytest.approx(edge - 0.6, abs=0.02)  # odometry frame: middle axle from 0
+        assert ctrl.state.obstacle.depth == pytest.approx(depth, abs=1e-6)
+        assert ctrl.state.obstacle.edge_x == pytest.approx(edge - 0.6, abs=0.02)  # odometry frame: middle axle from 0
 
 
 @pytest.mark.parametrize("width", [0.3, 0.5, 0.7])
@@ -205,14 +208,14 @@ def test_a_ditch_seen_by_both_rangefinders_starts_the_ditch_crossing(width):
     edge = 2.0
     ctrl, vehicle, out, _ = drive_to_mode(ditch_profile(edge, width, 0.6))
     assert out["mode"] == DITCH_CROSSING  # 0.6 m deep, beyond the 0.56 limit: a ditch is bridged
-    assert ctrl.obstacle["far_x"] - ctrl.obstacle["edge_x"] == pytest.approx(width, abs=0.02)
+    assert ctrl.state.obstacle.far_x - ctrl.state.obstacle.edge_x == pytest.approx(width, abs=0.02)
 
 
 def test_a_narrow_ditch_is_a_ditch_though_rangefinder_2_meets_its_far_wall_above_minus_r():
     ctrl, vehicle, out, _ = drive_to_mode(ditch_profile(2.0, 0.2, 0.34))
     assert out["mode"] == DITCH_CROSSING
     assert -R < out["H_2"] < -R / 2
-    assert ctrl.obstacle["far_x"] - ctrl.obstacle["edge_x"] == pytest.approx(0.2, abs=0.02)
+    assert ctrl.state.obstacle.far_x - ctrl.state.obstacle.edge_x == pytest.approx(0.2, abs=0.02)
 
 
 def test_a_far_wall_seen_only_while_the_descent_closes_on_the_edge_makes_it_a_ditch():
@@ -221,7 +224,7 @@ def test_a_far_wall_seen_only_while_the_descent_closes_on_the_edge_makes_it_a_di
     assert out["mode"] == STEP_DESCENT   # rangefinder 1 met the far wall at the bottom's level
     out, _ = run(ctrl, vehicle, 2000, t0=t, until=lambda o: o["mode"] != STEP_DESCENT)
     assert out["mode"] == DITCH_CROSSING
-    assert ctrl.obstacle["far_x"] - ctrl.obstacle["edge_x"] == pytest.approx(width, abs=0.02)
+    assert ctrl.state.obstacle.far_x - ctrl.state.obstacle.edge_x == pytest.approx(width, abs=0.02)
     assert vehicle.x < edge
 
 
@@ -260,9 +263,9 @@ def test_lifting_the_front_measures_the_step_and_sets_the_lift_angle(height):
     out, t = run(ctrl, vehicle, 3000, t0=t, until=lambda o: o["stage"] >= 2 or o["mode"] != STEP_CLIMB)
     assert (out["mode"], out["stage"]) == (STEP_CLIMB, 2)
     assert vehicle.ext_rear == pytest.approx(EXT_MAX, abs=0.011)  # the counterweight came first
-    assert ctrl.obstacle["height"] == pytest.approx(height, abs=0.01)
-    assert ctrl.obstacle["wall_x"] + 0.6 == pytest.approx(2.0, abs=0.01)  # odometry frame
-    clearance = ctrl.s.climb["lift_clearance"]
+    assert ctrl.state.obstacle.height == pytest.approx(height, abs=0.01)
+    assert ctrl.state.obstacle.wall_x + 0.6 == pytest.approx(2.0, abs=0.01)  # odometry frame
+    clearance = ctrl.settings.climb["lift_clearance"]
     lifted = min(height + clearance, SPACING * math.sin(math.radians(75)))
     assert math.sin(vehicle.bend) * SPACING == pytest.approx(lifted, abs=0.02)
 
@@ -272,7 +275,7 @@ def test_a_step_too_high_ends_in_emergency_stop_while_lifting():
     x_at_detection = vehicle.x
     out, t = run(ctrl, vehicle, 3000, t0=t, until=lambda o: o["mode"] != STEP_CLIMB)
     assert out["mode"] == EMERGENCY_STOP
-    assert ctrl.stages[EMERGENCY_STOP][0].__name__ == "emergency_halt"
+    assert STAGES[EMERGENCY_STOP][ctrl.state.stage].name in ("halt", "straighten")
     # stopped, and back to nominal configuration: bend straight, modules retracted
     out, t = run(ctrl, vehicle, 2000, t0=t)
     assert out["mode"] == EMERGENCY_STOP
@@ -287,9 +290,8 @@ def test_landing_the_front_judges_the_middle_axles_rise_from_where_the_stage_beg
     # a 0.2 m wall: the middle module, rear extended, should pitch up about 14 deg as it rises; 3 deg
     # from level is a missed top, 3 deg from 14 deg nose down (out of a trench) is the rise
     ctrl = Controller(settings())
-    ctrl.enter(STEP_CLIMB, 0.0)
-    ctrl.stage = ctrl.stages[STEP_CLIMB].index(ctrl.climb_land_front)
-    ctrl.obstacle = {"wall_x": 1.0, "height": 0.2, "lift": 0.6}
+    ctrl.enter(Switch(STEP_CLIMB, StepObstacle(wall_x=1.0, height=0.2, lift=0.6)), 0.0)
+    ctrl.state.stage = [stage.name for stage in STAGES[STEP_CLIMB]].index("land_front")
     vehicle = LevelVehicle(FLAT)
     vehicle.ext_front = vehicle.ext_rear = EXT_MAX
     vehicle.pitch, vehicle.bend = math.radians(start_pitch_deg), math.radians(40)
@@ -301,31 +303,30 @@ def test_landing_the_front_judges_the_middle_axles_rise_from_where_the_stage_beg
 # -- Fig. 3: back to nominal after each mode's last stage -------------------------------------------
 def in_last_stage(mode, obstacle):
     ctrl = Controller(settings())
-    ctrl.enter(mode, 0.0)
-    ctrl.stage = len(ctrl.stages[mode]) - 1
-    ctrl.obstacle = dict(obstacle)
+    ctrl.enter(Switch(mode, obstacle), 0.0)
+    ctrl.state.stage = len(STAGES[mode]) - 1
     return ctrl
 
 
 def test_climb_ends_in_nominal_once_the_rear_module_is_up_and_retracted():
-    ctrl = in_last_stage(STEP_CLIMB, {"wall_x": 1.0, "height": 0.25, "lift": 0.5})
+    ctrl = in_last_stage(STEP_CLIMB, StepObstacle(wall_x=1.0, height=0.25, lift=0.5))
     sensors = LevelVehicle(FLAT).sensors()
     sensors.update(ext_rear=0.2, incl_rear_pitch=math.radians(20))
     assert ctrl.step(0.0, sensors)["mode"] == STEP_CLIMB
     # level and retracted, but the rear wheels held in the air short of the wall: not yet
     hanging = LevelVehicle([(-10.0, -0.25), (0.2, -0.25), (0.2, 0.0), (20.0, 0.0)]).sensors()  # wall 0.2 m ahead
     hanging.update(incl_rear_pitch=math.radians(1))
-    assert abs(ctrl.rear_estimate(hanging).H) > R / 4
-    assert ctrl.step(0.005, hanging)["mode"] == STEP_CLIMB
+    assert abs(rear_estimate(ctrl.settings.vehicle, hanging).H) > R / 4
+    assert ctrl.step(0.01, hanging)["mode"] == STEP_CLIMB
     sensors.update(ext_rear=0.0, incl_rear_pitch=math.radians(1))
-    ctrl.step(0.01, sensors)
-    assert ctrl.step(0.02, sensors)["mode"] == NOMINAL
+    ctrl.step(0.02, sensors)
+    assert ctrl.step(0.03, sensors)["mode"] == NOMINAL
 
 
 def test_after_a_small_step_the_climb_waits_until_the_rear_wheels_are_up():
     # 0.05 m: with the rear wheels below it the retracted vehicle is pitched 4.8 deg, less once
     # they press on its corner; 3 deg is inside the 4 deg level tolerance, but not level here
-    ctrl = in_last_stage(STEP_CLIMB, {"wall_x": 1.0, "height": 0.05, "lift": 0.2})
+    ctrl = in_last_stage(STEP_CLIMB, StepObstacle(wall_x=1.0, height=0.05, lift=0.2))
     sensors = LevelVehicle(FLAT).sensors()
     sensors.update(incl_rear_pitch=math.radians(3))
     for k in range(5):
@@ -336,7 +337,7 @@ def test_after_a_small_step_the_climb_waits_until_the_rear_wheels_are_up():
 
 
 def test_descent_ends_in_nominal_when_rangefinder_3_sees_ground_under_the_level_rear_wheels():
-    ctrl = in_last_stage(STEP_DESCENT, {"edge_x": 1.0, "depth": 0.5})
+    ctrl = in_last_stage(STEP_DESCENT, DropObstacle(edge_x=1.0, depth=0.5))
     sensors = LevelVehicle(drop_profile(-0.4, 0.3)).sensors()  # rear wheels over the edge
     assert sensors["range_3"] > 0.5
     sensors["incl_rear_pitch"] = 0.0
@@ -347,20 +348,20 @@ def test_descent_ends_in_nominal_when_rangefinder_3_sees_ground_under_the_level_
 
 
 def test_descent_hands_over_to_the_climb_when_the_front_meets_a_wall_before_the_rear_is_down():
-    ctrl = in_last_stage(STEP_DESCENT, {"edge_x": 0.0, "depth": 0.3})
+    ctrl = in_last_stage(STEP_DESCENT, DropObstacle(edge_x=0.0, depth=0.3))
     floor = LevelVehicle(FLAT).sensors()
     floor.update(incl_rear_pitch=math.radians(-22), bend_angle=math.radians(22))  # rear still up on the near side
     for k in range(5):
         assert ctrl.step(k * 0.01, floor)["mode"] == STEP_DESCENT
     wall = LevelVehicle(step_profile(1.55, 0.3)).sensors()  # far wall 0.15 m ahead of the front wheels
     wall.update(incl_rear_pitch=math.radians(-22), bend_angle=math.radians(22))
-    modes = [ctrl.step(0.1 + k * 0.01, wall)["mode"] for k in range(5)]
+    modes = [ctrl.step(0.05 + k * 0.01, wall)["mode"] for k in range(5)]
     assert modes[0] == STEP_DESCENT and modes[-1] == STEP_CLIMB
-    assert ctrl.obstacle["wall_x"] - ctrl.middle_x == pytest.approx(0.95, abs=0.01)
+    assert ctrl.state.obstacle.wall_x - ctrl.state.middle_x == pytest.approx(0.95, abs=0.01)
 
 
 def test_ditch_ends_in_nominal_after_rangefinder_3_saw_the_gap_and_then_ground():
-    ctrl = in_last_stage(DITCH_CROSSING, {"edge_x": 1.0, "far_x": 1.5, "front_extension": 0.2})
+    ctrl = in_last_stage(DITCH_CROSSING, DitchObstacle(edge_x=1.0, far_x=1.5, front_extension=0.2))
     level = LevelVehicle(FLAT).sensors()
     ctrl.step(0.0, level)
     assert ctrl.step(0.01, level)["mode"] == DITCH_CROSSING  # ground alone is not enough: the gap must pass first
@@ -373,8 +374,7 @@ def test_ditch_ends_in_nominal_after_rangefinder_3_saw_the_gap_and_then_ground()
 # -- the safe state -------------------------------------------------------------------------
 def test_a_stage_that_cannot_finish_times_out_into_emergency_stop():
     ctrl = Controller(settings(stage_timeout=2.0))
-    ctrl.enter(STEP_DESCENT, 0.0)
-    ctrl.obstacle = {"edge_x": 1.0, "depth": 0.3}
+    ctrl.enter(Switch(STEP_DESCENT, DropObstacle(edge_x=1.0, depth=0.3)), 0.0)
     sensors = LevelVehicle(FLAT).sensors()
     sensors["ext_rear_rate"] = 0.05  # the rear module creeps but never gets there (not stalled)
     for k in range(190):
@@ -392,7 +392,7 @@ def test_a_stage_that_cannot_finish_times_out_into_emergency_stop():
 
 def test_emergency_stop_is_final():
     ctrl = Controller(settings())
-    ctrl.enter(EMERGENCY_STOP, 0.0)
+    ctrl.enter(Switch(EMERGENCY_STOP), 0.0)
     vehicle = LevelVehicle(FLAT)
     out, _ = run(ctrl, vehicle, 500)
     assert out["mode"] == EMERGENCY_STOP
@@ -401,12 +401,11 @@ def test_emergency_stop_is_final():
 
 @pytest.mark.parametrize("depth,extension", [(0.25, 0.0), (0.30, 0.0), (0.50, 0.1708), (0.56, 0.2)])
 def test_descent_extends_the_front_only_as_far_as_its_nose_needs(depth, extension):
-    ctrl = Controller(settings())
-    ctrl.obstacle = {"edge_x": 1.0, "depth": depth}
-    assert ctrl.descent_front_extension() == pytest.approx(extension, abs=1e-3)
+    drop = DropObstacle(edge_x=1.0, depth=depth)
+    assert descent.front_extension(settings(), drop) == pytest.approx(extension, abs=1e-3)
     # lowered to the goal, the nose (half a module ahead of the axle, half its thickness below
     # the axis) stays above the wheels' lowest point, as far as the extension allows
-    alpha = -ctrl.descent_front_goal()
+    alpha = -descent.front_goal(settings(), drop)
     v = PARAMS["vehicle"]
     nose_below_axle = v["module_length"] / 2 * math.sin(alpha) + v["module_height"] / 2 * math.cos(alpha)
     assert nose_below_axle <= R + 1e-9 or extension == pytest.approx(EXT_MAX)

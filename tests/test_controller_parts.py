@@ -183,3 +183,16 @@ def test_baseline_drives_the_rear_wheels_and_holds_the_frame_straight_and_retrac
         out = base.step(k * 0.01, sensors)
     assert out["mode"] == 0 and out["torque_bend"] < 0.0 and out["force_ext_front"] < 0.0
     assert Controller(settings).step(0.0, sensors)["H_2"] == pytest.approx(out["H_2"])
+
+
+# -- the declared period ---------------------------------------------------------------------------
+def test_the_controller_refuses_to_be_stepped_at_another_period_than_its_own():
+    from controller import PeriodError
+    ctrl = Controller(load_settings(PARAMS, 0.3))
+    assert ctrl.period == 0.01
+    ctrl.step(0.0, at_rest())
+    ctrl.step(0.01, at_rest())
+    with pytest.raises(PeriodError, match=r"period of 0\.01 s, but was stepped after 0\.02 s"):
+        ctrl.step(0.03, at_rest())   # a 20 ms macro step would run the PIDs and ramps at the wrong dt
+    with pytest.raises(PeriodError):
+        ctrl.step(0.01, at_rest())   # nor twice at the same time

@@ -1,0 +1,146 @@
+"""Step climb (paper, Fig. 5 pos 1-5). Stages:
+  0 rear extended (counterweight), 1 front raised until the top is seen (pos 2), 2 front extended,
+  3 approach, 4 front set down, middle lifted (pos 3), 5 middle over the edge (pos 4),
+  6 rear pulled up (pos 5)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..drives import Task
+from ..stage import BRAKED, EMERGENCY, STAY, NEXT_STAGE, Context, Sensors, Stage, counterweight, ended
+
+
+@dataclass
+class Lift:
+    height: float = 0.0              # the highest wall point the beams have met [m]
+    goal: float | None = None        # the front module's pitch that clears it, once the top is seen
+    bend: float | None = None        # that pitch as a bend angle, frozen when first known
+
+
+def lift_front(c: Context, sensors: Sensors):
+    """Pos 2: the front module rises until a beam passes the wall's top edge -- the sharp
+    change of rangefinder readings: its hit point jumps from the wall to the top. That top
+    gives the step height, and the bend angle that lifts the front wheels clear of it."""
+    cl, th, m = c.settings.climb, c.settings.thresholds, c.memory
+    wall = c.obstacle.wall_x - c.middle_x
+    for i in (1, 2):
+        e = c.world_estimate(sensors, i)
+        if not e.hit:
+            continue
+        if e.x <= wall + cl["wall_tolerance"]:
+            m.height = max(m.height, e.H)
+        elif e.x >= wall + cl["top_margin"] and m.goal is None:
+            m.height = max(m.height, e.H)
+            lift = min(1.0, (m.height + cl["lift_clearance"]) / c.front_length(sensors))
+            m.goal = math.asin(lift)   # the front module's pitch, in the world's vertical
+    if m.height > th["stop_height"] or sensors["incl_rear_pitch"] > cl["tip_pitch"]:
+        return None, EMERGENCY          # too high to climb, or the vehicle starts tipping back
+    if m.goal is not None and m.bend is None:
+        # Frozen once: a goal that kept following the middle module's pitch would, through the
+        # bend's reaction, tilt the middle further (a runaway when the rear loses its support).
+        # The middle module need not be level: a climb can start at the bottom of a descent.
+        m.bend = min(m.goal - sensors["incl_rear_pitch"], cl["lift_max"])
+    bend = m.bend if m.bend is not None else cl["lift_max"]
+    task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=bend, bend_rate=c.settings.speeds["lift_rate"],
+                ext_rear=c.v.extension_max)
+    if sensors["bend_angle"] >= cl["lift_max"] - c.settings.tolerances["angle"] and m.goal is None:
+        return None, EMERGENCY          # raised as far as allowed and the top is still not seen
+    if m.goal is not None and sensors["bend_angle"] >= bend - c.settings.tolerances["angle"]:
+        c.obstacle.height, c.obstacle.lift = m.height, m.bend
+        return task, NEXT_STAGE
+    return task, STAY
+
+
+def extend_front(c: Context, sensors: Sensors):
+    """Pos 2, continued: the raised front module extends (the front wheels reach further)."""
+    emax = c.v.extension_max
+    task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=c.obstacle.lift,
+                bend_rate=c.settings.speeds["lift_rate"], ext_front=emax, ext_rear=emax, front_anchor=False)
+    return task, ended(c.extension_settled("front", emax, sensors))
+
+
+def approach(c: Context, sensors: Sensors):
+    """Drive on with the front raised until the front wheels, set down, would land the
+    landing margin beyond the edge."""
+    o, emax = c.obstacle, c.v.extension_max
+    reach = c.front_length(sensors)
+    landing = reach * math.cos(math.asin(min(1.0, o.height / reach)))
+    creep = c.settings.speeds["creep"]   # the middle wheels carry most of the weight now: they drive too
+    task = Task(wheels={"middle": creep, "rear": creep}, bend=o.lift, bend_rate=c.settings.speeds["lift_rate"],
+                ext_front=emax, ext_rear=emax)
+    return task, ended(c.middle_x + landing - o.wall_x >= c.settings.climb["landing_margin"])
+
+
+@dataclass
+class Landing:
+    start_pitch: float               # the middle module's pitch when the stage began
+
+
+def land_front(c: Context, sensors: Sensors):
+    """Pos 3: the frame straightens; the front wheels land on the top and the bend, pressing
+    them down, lifts the middle axle. The rear wheel task is raised by the bend's angular
+    speed (paper). Ends when the front module lies level; if the middle module has not risen
+    then, the front wheels missed the top: emergency stop. The rise counts from the middle
+    module's pitch when the stage began: a climb out of a trench starts pitched down, its rear
+    wheels still up on the near side."""
+    o, cl, tol, emax = c.obstacle, c.settings.climb, c.settings.tolerances, c.v.extension_max
+    task = Task(wheels={"rear": BRAKED}, bend=c.v.bend_min, bend_rate=c.settings.speeds["land_rate"],
+                ext_front=emax, ext_rear=emax, rear_speedup=cl["straighten_speedup"])
+    if sensors["incl_front_pitch"] > cl["front_level"]:
+        return task, STAY
+    risen = math.asin(min(1.0, o.height / c.rear_length(sensors)))
+    if sensors["incl_rear_pitch"] - c.memory.start_pitch < 0.5 * risen - tol["level"]:
+        return None, EMERGENCY
+    return task, NEXT_STAGE
+
+
+def middle_over_edge(c: Context, sensors: Sensors):
+    """Pos 4: rear and front wheels drive, the bend keeps the front module level (so the middle
+    wheels ride just above the top), until the middle axle is past the edge."""
+    o, cl, emax = c.obstacle, c.settings.climb, c.v.extension_max
+    bend = cl["front_level"] - sensors["incl_rear_pitch"]
+    creep = c.settings.speeds["creep"]
+    task = Task(wheels={"front": creep, "rear": creep}, bend=bend, bend_rate=c.settings.speeds["land_rate"],
+                ext_front=emax, ext_rear=emax)
+    return task, ended(c.middle_x >= o.wall_x + cl["middle_past_edge"])
+
+
+def pull_up_rear(c: Context, sensors: Sensors):
+    """Pos 5: the rear module retracts while the bend turns the front slightly up: with the
+    front wheels on the top, its reaction lifts the rear module, whose wheels clear the edge
+    as the wheels drive on. The bend goal is bounded (front module at most rear_lift above the
+    middle one) or the reaction would swing the rear up and over. Once rangefinder 3 sees the
+    top just under the rear wheels, with the middle module level, the bend goes passive and the
+    wheels settle. Ends with the middle module level, the rear module retracted and ground
+    under the rear wheels (level alone is not enough: the reaction can hold the rear wheels in
+    the air short of the wall)."""
+    cl, tol, th = c.settings.climb, c.settings.tolerances, c.settings.thresholds
+    creep = c.settings.speeds["creep"]
+    H3 = c.rear_world_estimate(sensors).H
+    middle_level = sensors["incl_rear_pitch"] <= tol["level"]
+    rear_over_top = middle_level and H3 >= -2 * th["ground"]
+    bend = None if rear_over_top else cl["rear_lift_pitch"] - max(sensors["incl_rear_pitch"], 0.0)
+    task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=bend,
+                bend_rate=c.settings.speeds["land_rate"], ext_front=c.v.extension_max, ext_rear=0.0,
+                front_anchor=False)
+    # Level must mean the rear wheels are up: a small step (0.05 m) pitches the retracted
+    # vehicle, rear wheels still below, less than the level tolerance, so the tolerance here is
+    # at most a fraction of the pitch the measured step gives then (all six wheels keep driving
+    # until then; in nominal the rear pair alone could not climb it at low friction).
+    below = math.asin(min(1.0, c.obstacle.height / c.v.axle_spacing))
+    level = min(tol["level"], cl["rear_up_level_fraction"] * below)
+    done = (abs(H3) <= th["ground"] and sensors["ext_rear"] <= tol["extension"]
+            and abs(sensors["incl_rear_pitch"]) <= level)
+    return task, ended(done)
+
+
+STAGES = (
+    Stage(counterweight),
+    Stage(lift_front, memory=lambda c, s: Lift()),
+    Stage(extend_front),
+    Stage(approach),
+    Stage(land_front, odometry="rear", memory=lambda c, s: Landing(start_pitch=s["incl_rear_pitch"])),
+    Stage(middle_over_edge, odometry="rear"),
+    Stage(pull_up_rear),
+)

@@ -1,0 +1,52 @@
+"""Emergency stop (paper, Fig. 3: no way out). Stages: 0 halt, 1 bend straightened,
+2 modules retracted (final)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..drives import Task, wheel_group_speed
+from ..stage import BRAKED, STAY, Context, Sensors, Stage, ended
+
+HELD = {"front": BRAKED, "middle": BRAKED, "rear": BRAKED}
+
+
+@dataclass
+class Frame:
+    """The frame's configuration to hold [rad, m]."""
+    bend: float
+    front: float
+    rear: float
+
+
+def where_it_is(c: Context, sensors: Sensors) -> Frame:
+    return Frame(bend=sensors["bend_angle"], front=sensors["ext_front"], rear=sensors["ext_rear"])
+
+
+def halt(c: Context, sensors: Sensors):
+    """Stop: every wheel held, the frame held where it is."""
+    m = c.memory
+    task = Task(wheels=dict(HELD), bend=m.bend, bend_rate=c.settings.speeds["land_rate"], ext_front=m.front,
+                ext_rear=m.rear)
+    still = max(abs(wheel_group_speed(sensors, g)) for g in ("front", "middle", "rear"))
+    return task, ended(still * c.v.wheel_radius < c.settings.tolerances["still_speed"])
+
+
+def straighten(c: Context, sensors: Sensors):
+    """Back to nominal configuration, the bend first (lowering a raised front before the
+    counterweight comes in keeps the vehicle from tipping back)."""
+    m = c.memory
+    task = Task(wheels=dict(HELD), bend=0.0, bend_rate=c.settings.speeds["land_rate"], ext_front=m.front,
+                ext_rear=m.rear)
+    return task, ended(c.bend_settled(0.0, sensors))
+
+
+def retract(c: Context, sensors: Sensors):
+    """Then the modules retract; the vehicle stays stopped."""
+    return Task(wheels=dict(HELD), bend=0.0, bend_rate=c.settings.speeds["land_rate"]), STAY
+
+
+STAGES = (
+    Stage(halt, memory=where_it_is),
+    Stage(straighten, memory=where_it_is),
+    Stage(retract),
+)

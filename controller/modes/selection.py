@@ -1,0 +1,99 @@
+"""Mode selection (paper, Fig. 3) and the nominal mode (Fig. 5 pos 1)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..drives import Task
+from ..estimates import Estimate
+from ..settings import Settings
+from ..stage import (DITCH_CROSSING, EMERGENCY, EMERGENCY_STOP, NOMINAL, STAY, STEP_CLIMB, STEP_DESCENT, Context,
+                     DitchObstacle, DropObstacle, Sensors, Stage, StepObstacle, Switch)
+
+
+@dataclass
+class Selection:
+    """What the selection keeps between periods: the mode the estimates ask for and for how many
+    periods in a row (a switch needs confirm_samples), and where rangefinder 2 last saw level
+    ground (the near edge of a depression)."""
+    candidate: int = NOMINAL
+    count: int = 0
+    edge_seen_x: float | None = None
+
+    def reset(self) -> None:
+        self.candidate, self.count = NOMINAL, 0
+
+
+def select(settings: Settings, selection: Selection, mode: int, time_in_stage: float, middle_x: float,
+           sensors: Sensors, estimates: tuple[Estimate, Estimate, Estimate]) -> Switch | None:
+    """Step 2 of the control step: the mode to switch to, or None to stay. From any mode: roll
+    beyond the limit, or a stage that has not ended within stage_timeout, is the emergency stop.
+    From nominal: the obstacle mode the estimates ask for, confirmed."""
+    th = settings.thresholds
+    if mode != EMERGENCY_STOP and max(abs(sensors["incl_front_roll"]),
+                                      abs(sensors["incl_rear_roll"])) > th["roll_limit"]:
+        return EMERGENCY
+    if mode == EMERGENCY_STOP:
+        return None
+    if mode != NOMINAL:
+        return EMERGENCY if time_in_stage > settings.stage_timeout else None   # a stage that cannot finish
+    e1, e2, _ = estimates
+    if e2.hit and abs(e2.H) <= th["ground"]:
+        selection.edge_seen_x = middle_x + e2.x
+    wanted = classify(settings, e1, e2, ditch_width(settings, selection.edge_seen_x, middle_x, e1))
+    selection.count = selection.count + 1 if wanted == selection.candidate else 1
+    selection.candidate = wanted
+    if wanted != NOMINAL and selection.count >= settings.confirm_samples:
+        return Switch(wanted, obstacle_found(wanted, selection.edge_seen_x, middle_x, e1, e2))
+    return None
+
+
+def classify(settings: Settings, e1: Estimate, e2: Estimate, width: float) -> int:
+    """Fig. 3 from nominal. The paper tells ditch from descent for depressions deeper than r;
+    here any depression below -r/2 whose far wall rangefinder 1 sees within reach is a ditch:
+    into a narrow one rangefinder 2 meets the far wall before the bottom (0.2 m wide, 0.34 m
+    deep: H2 -0.19), and bridging is safe at any depth. Other depressions between -r and -r/2
+    (the paper leaves them open) are driven as descents: a controlled descent is safe at any
+    depth. The +-0.56 m limit bounds steps and descents; a ditch is bridged whatever its depth.
+    `width` is the ditch's width as far as rangefinder 1 sees it (ditch_width)."""
+    th = settings.thresholds
+    H2 = e2.H
+    if H2 > th["step"]:
+        return EMERGENCY_STOP if H2 > th["stop_height"] else STEP_CLIMB
+    if H2 < th["depression"]:
+        if e1.hit and e1.H - H2 > th["wall"] and width <= settings.vehicle.spacing_max:
+            return DITCH_CROSSING
+        return EMERGENCY_STOP if -H2 > th["stop_height"] else STEP_DESCENT
+    return NOMINAL
+
+
+def ditch_width(settings: Settings, edge_seen_x: float | None, middle_x: float, e1: Estimate) -> float:
+    """The far wall's distance (rangefinder 1) from the near edge (where rangefinder 2 last saw
+    level ground): the paper's L1 test, taken from the edge rather than the sensor."""
+    if edge_seen_x is None:   # no level ground seen yet: the width is unknown
+        return math.inf
+    return middle_x + e1.x - edge_seen_x
+
+
+def classify_here(c: Context, e1: Estimate, e2: Estimate) -> int:
+    """classify() from inside a stage, with the edge the selection saw."""
+    return classify(c.settings, e1, e2, ditch_width(c.settings, c.edge_seen_x, c.middle_x, e1))
+
+
+def obstacle_found(mode: int, edge_seen_x: float | None, middle_x: float, e1: Estimate, e2: Estimate):
+    edge = edge_seen_x if edge_seen_x is not None else middle_x + e2.x
+    if mode == STEP_DESCENT:
+        return DropObstacle(edge_x=edge, depth=-e2.H)
+    if mode == DITCH_CROSSING:
+        return DitchObstacle(edge_x=edge, far_x=middle_x + e1.x)
+    if mode == STEP_CLIMB:      # rangefinder 2 is on the wall
+        return StepObstacle(wall_x=middle_x + e2.x)
+    return None
+
+
+def nominal(c: Context, sensors: Sensors):
+    """Modules retracted, bend joint, front and middle wheels passive; the rear wheels drive."""
+    return Task(wheels={"rear": c.settings.cruise_speed}), STAY
+
+
+STAGES = (Stage(nominal),)

@@ -1,0 +1,158 @@
+"""What a stage is: a function of the context and the sensors that returns its task for the drives
+and what comes next -- the same stage, the next one, or another mode (Fig. 3 and 5 of the paper).
+
+A mode change is never made inside a stage: a stage returns `Switch(mode, obstacle)` and the
+controller enters that mode. A switch takes effect at once (the new mode's first stage gives this
+period's task, as the safe state must); the end of a stage takes effect at the next period (this
+period's task is the ending stage's). After an obstacle mode's last stage comes nominal."""
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Union
+
+from interface.signals import MODES
+
+from .drives import Task
+from .estimates import Estimate, front_world_estimate, rear_estimate, rear_world_estimate
+from .settings import Settings, Vehicle
+
+NOMINAL, STEP_CLIMB, STEP_DESCENT, DITCH_CROSSING, EMERGENCY_STOP = (
+    MODES.index(name) for name in ("nominal", "step_climb", "step_descent", "ditch_crossing", "emergency_stop"))
+BRAKED = 0.0  # a wheel speed task of zero: the wheel regulator holds the wheel
+
+Sensors = Mapping[str, float]
+
+
+# -- what comes after a stage's period -------------------------------------------------------------
+@dataclass(frozen=True)
+class Stay:
+    """The stage goes on."""
+
+
+@dataclass(frozen=True)
+class NextStage:
+    """The stage has ended: the mode's next stage, or nominal after the last."""
+
+
+@dataclass(frozen=True)
+class Switch:
+    """Another mode, at once, with what is known of its obstacle (None: nothing)."""
+    mode: int
+    obstacle: Any = None
+
+
+Next = Union[Stay, NextStage, Switch]
+STAY, NEXT_STAGE = Stay(), NextStage()
+EMERGENCY = Switch(EMERGENCY_STOP)
+
+
+# -- the obstacles, as the estimates found them (odometry frame: the middle axle's travel, m) ------
+@dataclass
+class StepObstacle:
+    wall_x: float                    # where rangefinder 2 met the wall
+    height: float | None = None      # measured while the front rises (pos 2)
+    lift: float | None = None        # the bend angle that lifts the front wheels clear of it
+
+
+@dataclass
+class DropObstacle:
+    edge_x: float                    # where rangefinder 2 last saw the upper level
+    depth: float                     # > 0
+
+
+@dataclass
+class DitchObstacle:
+    edge_x: float                    # near edge
+    far_x: float                     # far wall (rangefinder 1)
+    front_extension: float | None = None   # chosen when the front reaches across (pos 9)
+
+
+@dataclass
+class Context:
+    """What a stage sees besides the sensors: the settings, the time, the odometry, its mode's
+    obstacle, its own memory (made from the sensors of its first period) and its stall timers."""
+    settings: Settings
+    t: float
+    middle_x: float
+    obstacle: Any
+    memory: Any = None
+    stalls: dict[str, float] = field(default_factory=dict)
+    edge_seen_x: float | None = None   # where rangefinder 2 last saw level ground (in nominal)
+
+    @property
+    def v(self) -> Vehicle:
+        return self.settings.vehicle
+
+    # the estimates (formulas (1), (2)) in the frames the stages need
+    def world_estimate(self, sensors: Sensors, i: int) -> Estimate:
+        return front_world_estimate(self.v, sensors, i)
+
+    def rear_estimate(self, sensors: Sensors) -> Estimate:
+        return rear_estimate(self.v, sensors)
+
+    def rear_world_estimate(self, sensors: Sensors) -> Estimate:
+        return rear_world_estimate(self.v, sensors)
+
+    def front_length(self, sensors: Sensors) -> float:
+        return self.v.axle_spacing + sensors["ext_front"]
+
+    def rear_length(self, sensors: Sensors) -> float:
+        return self.v.axle_spacing + sensors["ext_rear"]
+
+    # a drive's goal reached
+    def settled(self, name: str, error: float, rate: float, tolerance: float) -> bool:
+        """A drive has reached its goal, or has stopped short of it (a hard stop or the terrain)
+        for longer than the stall time."""
+        tol = self.settings.tolerances
+        if abs(error) <= tolerance:
+            return True
+        if abs(rate) > tol["stall_rate"]:
+            self.stalls.pop(name, None)
+            return False
+        since = self.stalls.setdefault(name, self.t)
+        return self.t - since >= tol["stall_time"]
+
+    def extension_settled(self, side: str, goal: float, sensors: Sensors) -> bool:
+        return self.settled(f"ext_{side}", sensors[f"ext_{side}"] - goal, sensors[f"ext_{side}_rate"],
+                            self.settings.tolerances["extension"])
+
+    def bend_settled(self, goal: float, sensors: Sensors) -> bool:
+        return self.settled("bend", sensors["bend_angle"] - goal, sensors["bend_rate"],
+                            self.settings.tolerances["angle"])
+
+
+# A stage returns its task and what comes next; a Switch carries no task (None): the new mode's
+# first stage gives it.
+StageFunction = Callable[[Context, Sensors], "tuple[Task | None, Next]"]
+
+
+def no_memory(c: Context, sensors: Sensors) -> None:
+    return None
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage: its function, the wheel pair whose rolling measures the middle axle's travel
+    while it runs, and the memory it starts with."""
+    run: StageFunction
+    odometry: str = "middle"
+    memory: Callable[[Context, Sensors], Any] = no_memory
+
+    @property
+    def name(self) -> str:
+        return self.run.__name__
+
+
+def counterweight(c: Context, sensors: Sensors) -> tuple[Task, Next]:
+    """The rear module extends fully first: it is the counterweight of every maneuver
+    (feasibility study). The wheels hold; formula (3) rolls the rear ones back with it; the
+    front module is held level."""
+    v = c.v
+    task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED}, bend=-sensors["incl_rear_pitch"],
+                bend_rate=c.settings.speeds["lift_rate"], ext_rear=v.extension_max)
+    return task, NEXT_STAGE if c.extension_settled("rear", v.extension_max, sensors) else STAY
+
+
+def ended(done: bool) -> Next:
+    return NEXT_STAGE if done else STAY
