@@ -1,6 +1,7 @@
 """The vehicle parameter file: defaults from vehicles/reference.toml, overrides from a scenario."""
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -9,6 +10,10 @@ from .config import DEFAULT_VEHICLE, ConfigError, check_range, load_toml, merge_
 
 SECTIONS = ("vehicle", "sensors", "solver")
 INTEGRATORS = ("GeneralizedAlpha", "ExplicitMidpoint", "RK44")
+# The exchange step of every run (plant and controller exchange signals this often: the
+# controller's period, the SSP's macro step); [sensors] latency is a whole number of them.
+EXCHANGE_STEP = 0.01
+LATENCY_MAX = 0.05
 
 # Physical ranges; every key not listed here must be a finite number >= 0.
 _RANGES: dict[str, tuple[float | None, float | None]] = {
@@ -25,6 +30,7 @@ _RANGES: dict[str, tuple[float | None, float | None]] = {
     "sensors.range_3_angle_deg": (0.0, 90.0),
     "sensors.range_max": (0.1, 100.0),
     "sensors.range_dropout": (0.0, 1.0),
+    "sensors.latency": (0.0, LATENCY_MAX),
     "solver.step_size": (1e-5, 0.01),
     "solver.spectral_radius": (0.0, 1.0),
     "solver.contact_stiffness": (1e3, 1e9),
@@ -66,6 +72,36 @@ def validate_vehicle(params: Mapping[str, Mapping[str, Any]], source: str | Path
             check_range(value, low, high, source, dotted)
             if dotted in _POSITIVE and value <= 0:
                 raise ConfigError(source, dotted, f"must be > 0, got {value!r}")
+    latency = params["sensors"]["latency"]
+    steps = latency / EXCHANGE_STEP
+    if abs(steps - round(steps)) > 1e-9:
+        raise ConfigError(source, "sensors.latency",
+                          f"expected a whole multiple of the exchange step {EXCHANGE_STEP} s, got {latency!r}")
     integrator = params["solver"].get("integrator")
     if integrator not in INTEGRATORS:
         raise ConfigError(source, "solver.integrator", f"expected one of {', '.join(INTEGRATORS)}, got {integrator!r}")
+
+
+def tipping_pitch(vehicle: Mapping[str, Any], bend: float = 0.0, ext_front: float = 0.0,
+                  ext_rear: float = 0.0) -> tuple[float, float]:
+    """The static tipping angles [rad] of the vehicle held rigid in a configuration (bend angle
+    [rad], extensions [m]): the middle module's pitch, nose up and nose down, at which the centre
+    of mass passes over the contact of the rear (nose up) or the front (nose down) wheels, the
+    last support, as on a slope the vehicle stands on (the contact one wheel radius below the
+    axle, normal to the middle module). The masses sit at the axles (plant/model.py): each
+    module with its two wheels. Below zero when the centre of mass is already beyond that axle."""
+    spacing, r = vehicle["axle_spacing"], vehicle["wheel_radius"]
+    front_reach = spacing + ext_front
+    # axle centres in the middle module's frame (x along it, forward; z normal to it, up)
+    front = (front_reach * math.cos(bend), front_reach * math.sin(bend))
+    rear = (-(spacing + ext_rear), 0.0)
+    # three equal masses (a module and its wheels), the middle one at the origin
+    com_x, com_z = (front[0] + rear[0]) / 3.0, (front[1] + rear[1]) / 3.0
+    nose_up = math.atan2(com_x - rear[0], com_z - rear[1] + r)
+    nose_down = math.atan2(front[0] - com_x, com_z - front[1] + r)
+    return nose_up, nose_down
+
+
+# Dynamics (a drive's reaction, an impact, the contacts' give) take some of the static angle: a
+# run's pitch must stay this far short of the static tipping angle of its configuration.
+TIPPING_MARGIN = math.radians(10.0)
