@@ -34,6 +34,7 @@ class Task:
     ext_rear: float = 0.0
     front_anchor: bool = True          # formula (3): the front wheels keep their speed while the front slides
     rear_speedup: float = 0.0          # pos 3: rear wheel task raised by this times |bend rate| [1]
+    wheel_acceleration: float | None = None   # [m/s^2] ramp of the wheel speed tasks; None: speeds.acceleration
 
 
 def corrected_wheel_speeds(omega0: Mapping[str, float], v_front: float, v_rear: float, r: float,
@@ -108,7 +109,7 @@ class Drives:
             if speed is None:
                 ramp.reset(wheel_group_speed(sensors, group) * r)
             else:
-                ramp.toward(speed, s.speeds["acceleration"])
+                ramp.toward(speed, task.wheel_acceleration or s.speeds["acceleration"])
             omega0[group] = ramp.value / r
         omega0["rear"] += task.rear_speedup * abs(sensors["bend_rate"])
         # (3) with the measured extension rates: the wheels follow what the modules really do.

@@ -309,7 +309,7 @@ def in_last_stage(mode, obstacle):
 
 
 def test_climb_ends_in_nominal_once_the_rear_module_is_up_and_retracted():
-    ctrl = in_last_stage(STEP_CLIMB, StepObstacle(wall_x=1.0, height=0.25, lift=0.5))
+    ctrl = in_last_stage(STEP_CLIMB, StepObstacle(wall_x=-1.0, height=0.25, lift=0.5))  # rear axle past it
     sensors = LevelVehicle(FLAT).sensors()
     sensors.update(ext_rear=0.2, incl_rear_pitch=math.radians(20))
     assert ctrl.step(0.0, sensors)["mode"] == STEP_CLIMB
@@ -326,7 +326,7 @@ def test_climb_ends_in_nominal_once_the_rear_module_is_up_and_retracted():
 def test_after_a_small_step_the_climb_waits_until_the_rear_wheels_are_up():
     # 0.05 m: with the rear wheels below it the retracted vehicle is pitched 4.8 deg, less once
     # they press on its corner; 3 deg is inside the 4 deg level tolerance, but not level here
-    ctrl = in_last_stage(STEP_CLIMB, StepObstacle(wall_x=1.0, height=0.05, lift=0.2))
+    ctrl = in_last_stage(STEP_CLIMB, StepObstacle(wall_x=-1.0, height=0.05, lift=0.2))
     sensors = LevelVehicle(FLAT).sensors()
     sensors.update(incl_rear_pitch=math.radians(3))
     for k in range(5):

@@ -106,7 +106,7 @@ def test_every_command_within_the_actuator_limits():
     drives = Drives(settings)
     sensors = at_rest()
     sensors.update(bend_angle=-1.5, ext_front=0.0, ext_rear=0.0)
-    for _ in range(200):
+    for _ in range(1000):
         commands = drives.step(Task(wheels={"front": 2.0, "middle": 2.0, "rear": 2.0}, bend=1.5, bend_rate=10.0,
                                     ext_front=0.2, ext_rear=0.2), sensors)
     v = PARAMS["vehicle"]

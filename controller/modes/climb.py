@@ -130,8 +130,12 @@ def pull_up_rear(c: Context, sensors: Sensors):
     # until then; in nominal the rear pair alone could not climb it at low friction).
     below = math.asin(min(1.0, c.obstacle.height / c.v.axle_spacing))
     level = min(tol["level"], cl["rear_up_level_fraction"] * below)
+    # Nor is the rear beam's ground: with the rear wheels on the corner the beam meets the wall a
+    # few centimetres below the top, within the ground tolerance. The odometry says when the rear
+    # axle is past the edge.
+    rear_past = c.middle_x - c.rear_length(sensors) >= c.obstacle.wall_x + cl["rear_past_edge"]
     done = (abs(H3) <= th["ground"] and sensors["ext_rear"] <= tol["extension"]
-            and abs(sensors["incl_rear_pitch"]) <= level)
+            and abs(sensors["incl_rear_pitch"]) <= level and rear_past)
     return task, ended(done)
 
 

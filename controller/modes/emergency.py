@@ -23,10 +23,11 @@ def where_it_is(c: Context, sensors: Sensors) -> Frame:
 
 
 def halt(c: Context, sensors: Sensors):
-    """Stop: every wheel held, the frame held where it is."""
+    """Stop: every wheel held, the wheel speed tasks brought to zero at the stop deceleration, the
+    frame held where it is."""
     m = c.memory
     task = Task(wheels=dict(HELD), bend=m.bend, bend_rate=c.settings.speeds["land_rate"], ext_front=m.front,
-                ext_rear=m.rear)
+                ext_rear=m.rear, wheel_acceleration=c.settings.speeds["stop_deceleration"])
     still = max(abs(wheel_group_speed(sensors, g)) for g in ("front", "middle", "rear"))
     return task, ended(still * c.v.wheel_radius < c.settings.tolerances["still_speed"])
 
