@@ -115,6 +115,10 @@ class Drives:
         # (3) with the measured extension rates: the wheels follow what the modules really do.
         omega = corrected_wheel_speeds(omega0, sensors["ext_front_rate"], sensors["ext_rear_rate"], r,
                                        task.front_anchor)
+        # The task's acceleration as a torque fed forward (outside the loop, so the margins hold):
+        # the driven wheels share the vehicle's mass.
+        driven = [group for group in GROUPS if task.wheels.get(group) is not None]
+        share = v.wheel_inertia + v.mass / (2 * len(driven)) * r ** 2 if driven else 0.0
         for group in GROUPS:
             for i in GROUP_WHEELS[group]:
                 pid = self.wheel_pids[i]
@@ -122,5 +126,7 @@ class Drives:
                     pid.reset()
                     commands[WHEEL_TORQUES[i]] = 0.0
                 else:
-                    commands[WHEEL_TORQUES[i]] = pid.step(omega[group] - sensors[WHEEL_SPEEDS[i]])
+                    ahead = share * self.speed_ramps[group].rate / r
+                    torque = pid.step(omega[group] - sensors[WHEEL_SPEEDS[i]]) + ahead
+                    commands[WHEEL_TORQUES[i]] = min(max(torque, -v.wheel_torque_max), v.wheel_torque_max)
         return {name: commands[name] for name in COMMAND_NAMES}

@@ -33,6 +33,8 @@ class Vehicle:
     rangefinders: tuple[Rangefinder, Rangefinder, Rangefinder]
     module_length: float    # frame body of a module, centred on its axle
     module_height: float
+    mass: float             # the whole vehicle [kg]
+    wheel_inertia: float    # a wheel's spin inertia [kg m^2]
 
     @property
     def spacing_max(self) -> float:
@@ -119,7 +121,8 @@ def _vehicle(params: Mapping[str, Mapping[str, Any]]) -> Vehicle:
         bend_torque_max=v["bend_torque_max"], range_max=s["range_max"],
         rangefinders=tuple(Rangefinder(s[f"range_{i}_mount_x"], math.radians(s[f"range_{i}_angle_deg"]))
                            for i in (1, 2, 3)),
-        module_length=v["module_length"], module_height=v["module_height"])
+        module_length=v["module_length"], module_height=v["module_height"],
+        mass=3 * v["module_mass"] + 6 * v["wheel_mass"], wheel_inertia=0.5 * v["wheel_mass"] * v["wheel_radius"] ** 2)
 
 
 def _scaled(table: Mapping[str, float], r: float) -> dict[str, float]:

@@ -17,10 +17,12 @@ pytest.importorskip("plant.exudyn_build")  # the plant chooses the Exudyn build
 OBSTACLE_X = 2.0
 
 
-def closed_loop(obstacle: dict, friction: float, end_time: float = 60.0) -> dict:
+def closed_loop(obstacle: dict, friction: float, end_time: float = 60.0, algorithm: str = "gauss-seidel",
+                latency: float = 0.0) -> dict:
     far = obstacle["x"] + obstacle.get("width", 0.0)
     scenario = scenario_from_dict({"name": "closed_loop", "end_time": end_time, "goal_x": far + 1.5, "speed": 0.3,
-                                   "terrain": {"friction": friction, "obstacles": [obstacle]}}, source="test")
+                                   "terrain": {"friction": friction, "obstacles": [obstacle]},
+                                   "sensors": {"latency": latency}}, source="test")
     settings = load_settings(scenario.params, scenario.speed)
     ctrl = Controller(settings)
     monitor = OutcomeMonitor(goal_x=scenario.goal_x, end_time=scenario.end_time)
@@ -31,7 +33,8 @@ def closed_loop(obstacle: dict, friction: float, end_time: float = 60.0) -> dict
         front_max = max(front_max, row["x_front"])
         monitor.update(t, row)
 
-    simulate_standalone(scenario, ctrl, settings.period, on_row, should_stop=lambda: monitor.outcome is not None)
+    simulate_standalone(scenario, ctrl, settings.period, on_row, should_stop=lambda: monitor.outcome is not None,
+                        algorithm=algorithm)
     return {"outcome": monitor.outcome, "front_max": front_max, **monitor.summary()}
 
 
@@ -74,6 +77,13 @@ def test_a_narrow_ditch_whose_far_wall_hides_its_bottom_is_crossed_at_friction_0
     # 0.2 m wide, 0.34 m deep: rangefinder 2 meets the far wall at -0.19 m, above -r; as a descent
     # (the paper's ditch test wants deeper than r) the middle axle waited for a drop it never got.
     check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.34, "width": 0.2}, friction=0.3), "completed")
+
+
+def test_a_015_step_is_climbed_at_friction_03_in_jacobi_order_with_20_ms_of_latency():
+    # 30 ms in the loop: with the zero-delay gains the wheels in the air oscillated, and the climb
+    # went through all its stages without climbing, over and over (issue 10)
+    check(closed_loop({"type": "step", "x": OBSTACLE_X, "height": 0.15}, friction=0.3, algorithm="jacobi",
+                      latency=0.02), "completed")
 
 
 TARGETS = [
