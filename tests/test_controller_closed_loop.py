@@ -11,6 +11,7 @@ from controller import Controller, load_settings
 from cosim.outcome import OutcomeMonitor
 from cosim.standalone import simulate_standalone
 from interface.scenario import scenario_from_dict
+from interface.signals import MODES
 
 pytest.importorskip("plant.exudyn_build")  # the plant chooses the Exudyn build
 
@@ -106,3 +107,26 @@ TARGETS = [
                          if isinstance(v, dict) else v)
 def test_capability_targets(obstacle, expected, friction):
     check(closed_loop({**obstacle, "x": OBSTACLE_X}, friction, end_time=90.0), expected)
+
+
+def test_the_emergency_stop_holds_on_level_ground_in_jacobi_order_with_20_ms_of_latency():
+    # issue 10: from the step the mode becomes emergency stop, the middle axle moves less than 5 cm
+    # over the next 10 s (it once rolled 5 m backwards under latency)
+    scenario = scenario_from_dict({"name": "stop_holds", "end_time": 20.0, "goal_x": 5.0, "speed": 0.3,
+                                   "terrain": {"friction": 0.3,
+                                               "obstacles": [{"type": "descent", "x": OBSTACLE_X, "depth": 1.0}]},
+                                   "sensors": {"latency": 0.02}}, source="test")
+    settings = load_settings(scenario.params, scenario.speed)
+    stop = {}
+
+    def on_row(t, row):
+        if row["mode"] == MODES.index("emergency_stop"):
+            stop.setdefault("t", t)
+            stop.setdefault("x", row["x"])
+            stop["moved"] = max(stop.get("moved", 0.0), abs(row["x"] - stop["x"]))
+            stop["last"] = t
+
+    simulate_standalone(scenario, Controller(settings), settings.period, on_row,
+                        should_stop=lambda: "t" in stop and stop["last"] >= stop["t"] + 10.0, algorithm="jacobi")
+    assert stop["last"] >= stop["t"] + 10.0 - 1e-9
+    assert stop["moved"] < 0.05, stop
