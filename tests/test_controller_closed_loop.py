@@ -11,14 +11,17 @@ from controller import Controller, load_settings
 from cosim.outcome import OutcomeMonitor
 from cosim.standalone import simulate_standalone
 from interface.scenario import scenario_from_dict
+from interface.signals import MODES
 
 OBSTACLE_X = 2.0
 
 
-def closed_loop(obstacle: dict, friction: float, end_time: float = 60.0) -> dict:
+def closed_loop(obstacle: dict, friction: float, end_time: float = 60.0, algorithm: str = "gauss-seidel",
+                latency: float = 0.0) -> dict:
     far = obstacle["x"] + obstacle.get("width", 0.0)
     scenario = scenario_from_dict({"name": "closed_loop", "end_time": end_time, "goal_x": far + 1.5, "speed": 0.3,
-                                   "terrain": {"friction": friction, "obstacles": [obstacle]}}, source="test")
+                                   "terrain": {"friction": friction, "obstacles": [obstacle]},
+                                   "sensors": {"latency": latency}}, source="test")
     settings = load_settings(scenario.params, scenario.speed)
     ctrl = Controller(settings)
     monitor = OutcomeMonitor(goal_x=scenario.goal_x, end_time=scenario.end_time)
@@ -29,7 +32,8 @@ def closed_loop(obstacle: dict, friction: float, end_time: float = 60.0) -> dict
         front_max = max(front_max, row["x_front"])
         monitor.update(t, row)
 
-    simulate_standalone(scenario, ctrl, settings.period, on_row, should_stop=lambda: monitor.outcome is not None)
+    simulate_standalone(scenario, ctrl, settings.period, on_row, should_stop=lambda: monitor.outcome is not None,
+                        algorithm=algorithm)
     return {"outcome": monitor.outcome, "front_max": front_max, **monitor.summary()}
 
 
@@ -74,6 +78,13 @@ def test_a_narrow_ditch_whose_far_wall_hides_its_bottom_is_crossed_at_friction_0
     check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.34, "width": 0.2}, friction=0.3), "completed")
 
 
+def test_a_015_step_is_climbed_at_friction_03_in_jacobi_order_with_20_ms_of_latency():
+    # 30 ms in the loop: with the zero-delay gains the wheels in the air oscillated, and the climb
+    # went through all its stages without climbing, over and over (issue 10)
+    check(closed_loop({"type": "step", "x": OBSTACLE_X, "height": 0.15}, friction=0.3, algorithm="jacobi",
+                      latency=0.02), "completed")
+
+
 TARGETS = [
     ({"type": "step", "height": 0.10}, "completed"),
     ({"type": "step", "height": 0.40}, "completed"),
@@ -94,3 +105,26 @@ TARGETS = [
                          if isinstance(v, dict) else v)
 def test_capability_targets(obstacle, expected, friction):
     check(closed_loop({**obstacle, "x": OBSTACLE_X}, friction, end_time=90.0), expected)
+
+
+def test_the_emergency_stop_holds_on_level_ground_in_jacobi_order_with_20_ms_of_latency():
+    # issue 10: from the step the mode becomes emergency stop, the middle axle moves less than 5 cm
+    # over the next 10 s (it once rolled 5 m backwards under latency)
+    scenario = scenario_from_dict({"name": "stop_holds", "end_time": 20.0, "goal_x": 5.0, "speed": 0.3,
+                                   "terrain": {"friction": 0.3,
+                                               "obstacles": [{"type": "descent", "x": OBSTACLE_X, "depth": 1.0}]},
+                                   "sensors": {"latency": 0.02}}, source="test")
+    settings = load_settings(scenario.params, scenario.speed)
+    stop = {}
+
+    def on_row(t, row):
+        if row["mode"] == MODES.index("emergency_stop"):
+            stop.setdefault("t", t)
+            stop.setdefault("x", row["x"])
+            stop["moved"] = max(stop.get("moved", 0.0), abs(row["x"] - stop["x"]))
+            stop["last"] = t
+
+    simulate_standalone(scenario, Controller(settings), settings.period, on_row,
+                        should_stop=lambda: "t" in stop and stop["last"] >= stop["t"] + 10.0, algorithm="jacobi")
+    assert stop["last"] >= stop["t"] + 10.0 - 1e-9
+    assert stop["moved"] < 0.05, stop
