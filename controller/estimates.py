@@ -58,3 +58,12 @@ def estimates(vehicle: Vehicle, sensors: Mapping[str, float]) -> tuple[Estimate,
     """The three estimates the mode is selected from (and the diagnostics H_i, L_i)."""
     return (front_world_estimate(vehicle, sensors, 1), front_world_estimate(vehicle, sensors, 2),
             rear_estimate(vehicle, sensors))
+
+
+def diagnostics(mode: int, stage: int, found: tuple[Estimate, Estimate, Estimate]) -> dict[str, float]:
+    """The controller's DIAGNOSTICS (interface/signals.py): its mode and stage, and H_i, L_i of the
+    three estimates."""
+    values = {"mode": mode, "stage": stage}
+    for i, e in enumerate(found, 1):
+        values[f"H_{i}"], values[f"L_{i}"] = e.H, e.L
+    return values

@@ -12,10 +12,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from interface.signals import DIAGNOSTIC_NAMES
-
 from .drives import Drives, Task, wheel_group_speed
-from .estimates import estimates
+from .estimates import diagnostics, estimates
 from .modes import STAGES
 from .modes.selection import Selection, select
 from .settings import Settings, Vehicle
@@ -72,10 +70,7 @@ class Controller:
         task = self.stage_task(t, sensors)                         # step 3
         commands = self.drives.step(task, sensors)                 # steps 4-6: (3), errors, PID
         st.previous = dict(sensors)
-        diagnostics = {"mode": st.mode, "stage": st.stage}
-        for i, e in enumerate(found, 1):
-            diagnostics[f"H_{i}"], diagnostics[f"L_{i}"] = e.H, e.L
-        return {**commands, **{name: diagnostics[name] for name in DIAGNOSTIC_NAMES}}
+        return {**commands, **diagnostics(st.mode, st.stage, found)}
 
     @property
     def mode(self) -> int:
