@@ -173,8 +173,10 @@ def scale_wheel_radius(data: dict, scenario: Scenario, factor: float = 1.05) -> 
 
 # name -> (case, change, signals of which at least one must leave its tube, why there)
 PERTURBATIONS: dict[str, tuple[str, Callable[[dict, Scenario], None], set[str], str]] = {
-    "bend_kp_x1.2": ("step_mu0.3", scale_bend_gain, {"bend_angle"},
-                     "the bend angle is the variable the gain controls; the lift is quicker"),
+    "bend_kp_x1.2": ("step_mu0.3", scale_bend_gain, {"bend_angle", "ext_front"},
+                     "the gain sets how fast the bend settles, and the front module extends once it has: "
+                     "with the delay-designed loop the angle follows its rate ramp inside the tube, the "
+                     "extension's start moves"),
     "friction_plus_0.1": ("descent_mu0.3", raise_friction, {"x", "pitch", "bend_angle", "mode"},
                           "at 0.3 the wheels slip while the middle axle is lowered; at 0.4 less"),
     "wheel_radius_x1.05": ("step_mu0.3", scale_wheel_radius, {"z"},
