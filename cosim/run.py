@@ -22,7 +22,7 @@ from interface.vehicle import vehicle_mass
 from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, GROUND_TRUTH_NAMES, SENSOR_NAMES, mode_name
 from interface.variants import CONTROLLERS, DEFAULT_CONTROLLER, DEFAULT_PLANT, PLANTS, variant
 
-from .master.interrupts import Interrupted
+from .master.interrupts import Interrupted, deferred
 from .outcome import OutcomeMonitor
 from .master.cli import EXIT_FAULT, EXIT_OK, parse_fmu_overrides
 from .master.progress import ProgressLine
@@ -85,8 +85,9 @@ def _run_in(out: Path, scn, text: str, digest: str, coupling: str, controller: s
     wall_start = time.perf_counter()
     with TrajectoryWriter(out / "trajectory.csv", COLUMNS) as writer:
         def on_row(t: float, row: Mapping[str, float]) -> None:
-            writer.write(t, row)
-            last["t"], last["x_rear"] = t, row["x_rear"]
+            with deferred:  # a signal between the row and its bookkeeping would part them
+                writer.write(t, row)
+                last["t"], last["x_rear"] = t, row["x_rear"]
             monitor.update(t, row)
             bar.update(t, lambda: f"x_rear = {row['x_rear']:6.2f} m  {mode_name(row['mode'])}")
 
