@@ -40,6 +40,8 @@ from typing import Any
 import numpy as np
 from scipy import signal
 
+from interface.vehicle import vehicle_mass, wheel_spin_inertia
+
 from .settings import Gains
 
 PERIOD = 0.01                # [s] the control period the loops are designed at
@@ -71,8 +73,7 @@ def plant_models(params: Mapping[str, Mapping[str, Any]]) -> dict[str, list[Plan
     stable on: the fastest), then the others it is checked on."""
     v = params["vehicle"]
     r, mw, mm = v["wheel_radius"], v["wheel_mass"], v["module_mass"]
-    total = 3 * mm + 6 * mw
-    spin = 0.5 * mw * r ** 2
+    total, spin = vehicle_mass(v), wheel_spin_inertia(v)
     module_pitch = mm * (v["module_length"] ** 2 + v["module_height"] ** 2) / 12.0
     outer = mm + 2 * mw                      # an outer module with its wheels
     bend = outer * v["axle_spacing"] ** 2 + module_pitch

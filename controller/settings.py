@@ -9,6 +9,7 @@ from typing import Any
 
 from interface.config import ConfigError, check_range, load_toml, merge_overrides
 from interface.resources import data_file
+from interface.vehicle import vehicle_mass, wheel_spin_inertia
 
 DEFAULT_SETTINGS = data_file("controllers", "situational.toml")
 
@@ -123,7 +124,7 @@ def _vehicle(params: Mapping[str, Mapping[str, Any]]) -> Vehicle:
         rangefinders=tuple(Rangefinder(s[f"range_{i}_mount_x"], math.radians(s[f"range_{i}_angle_deg"]))
                            for i in (1, 2, 3)),
         module_length=v["module_length"], module_height=v["module_height"],
-        mass=3 * v["module_mass"] + 6 * v["wheel_mass"], wheel_inertia=0.5 * v["wheel_mass"] * v["wheel_radius"] ** 2)
+        mass=vehicle_mass(v), wheel_inertia=wheel_spin_inertia(v))
 
 
 def _scaled(table: Mapping[str, float], r: float) -> dict[str, float]:

@@ -54,7 +54,7 @@ from .master.interrupts import Interrupted, deferred, stopped_by_signals
 from .master.outdir import OwnedFolder, write_json
 from .master.trajectory import last_time
 from .course import DEFAULT_SETTINGS as DEFAULT_COURSE_SETTINGS, generate_course, load_course_settings
-from .run import ALGORITHMS, COUPLINGS, controller_settings
+from .run import ALGORITHMS, COUPLINGS, DEFAULT_ALGORITHM, controller_settings
 
 SWEEP_KEYS = {"name", "base", "coupling", "grid", "random", "wall_limit", "run_plots", "plots"}
 RANDOM_KEYS = {"count", "seed", "course"}
@@ -240,7 +240,7 @@ def expand_runs(sweep: Sweep, runner: str = DEFAULT_RUNNER) -> list[Run]:
                                      load_vehicle(overrides=scenario, overrides_source=sweep.base_path)["vehicle"])
             scenario = course.apply(scenario)
             obstacles = course.obstacles
-        algorithm = values.get(ALGORITHM_KEY, ALGORITHMS[0])
+        algorithm = values.get(ALGORITHM_KEY, DEFAULT_ALGORITHM)
         for key, value in values.items():
             if key not in ("course.seed", ALGORITHM_KEY):
                 section = "grid" if key in combo else "random"

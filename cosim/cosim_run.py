@@ -11,7 +11,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-from .master import Execution, Observer, write_summary
+from .master import Execution, Observer, write_json
+from .standalone import DEFAULT_ALGORITHM
 
 
 
@@ -21,7 +22,7 @@ class CosimRunFault(RuntimeError):
 
 def simulate_cosim(scenario_toml: str, end_time: float, step_size: float, plant: str, controller: str, out: Path,
                    on_row: Callable[[float, Mapping[str, float]], None], should_stop: Callable[[], bool],
-                   fmu_overrides: Mapping[str, str | Path] | None = None, algorithm: str = "gauss-seidel") -> dict:
+                   fmu_overrides: Mapping[str, str | Path] | None = None, algorithm: str = DEFAULT_ALGORITHM) -> dict:
     """Run the scenario (its TOML text) as a co-simulation of the `plant` and `controller` variants
     (interface/variants.py) in the master's `algorithm` order
     (Gauss-Seidel: the controller steps first, as in the paper's control step); returns the
@@ -39,7 +40,7 @@ def simulate_cosim(scenario_toml: str, end_time: float, step_size: float, plant:
         summary = execution.run()
     finally:
         (out / "cosim").mkdir(parents=True, exist_ok=True)
-        write_summary(out / "cosim" / "summary.json", execution.summary)
+        write_json(out / "cosim" / "summary.json", execution.summary)
     if not should_stop():
         realign.flush()
     summary["ssp"] = str(ssp_dir)

@@ -27,7 +27,7 @@ from .outcome import OutcomeMonitor
 from .master.cli import EXIT_FAULT, EXIT_OK, parse_fmu_overrides
 from .master.progress import ProgressLine
 from .master.outdir import OutputError, OwnedFolder, write_json
-from .standalone import ALGORITHMS
+from .standalone import ALGORITHMS, DEFAULT_ALGORITHM
 from .master.trajectory import TrajectoryWriter, read_trajectory
 
 COLUMNS = (*SENSOR_NAMES, *COMMAND_NAMES, *GROUND_TRUTH_NAMES, *DIAGNOSTIC_NAMES)
@@ -44,7 +44,7 @@ RUN_FILES = ("trajectory.csv", "summary.json", "filmstrip.png", "signals.png", "
 def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosim", out_dir: str | Path | None = None,
                  controller: str = DEFAULT_CONTROLLER, plant: str = DEFAULT_PLANT, progress: bool = False, plots: bool = True,
                  fmu_overrides: Mapping[str, str | Path] | None = None,
-                 algorithm: str = "gauss-seidel", overwrite: bool = False) -> dict[str, Any]:
+                 algorithm: str = DEFAULT_ALGORITHM, overwrite: bool = False) -> dict[str, Any]:
     """Run one scenario (a file, or a dict as a scenario file holds it) and write trajectory.csv,
     summary.json and the pictures to `out_dir` (default results/runs/<name>-<timestamp>/).
     `fmu_overrides` (cosim only) puts other FMU files in place of the components "plant" and
@@ -219,7 +219,7 @@ def add_run_command(subparsers: argparse._SubParsersAction) -> argparse.Argument
                      help="; ".join(f"{v.name}: {v.description}" for v in CONTROLLERS.values()))
     run.add_argument("--plant", choices=PLANTS, default=DEFAULT_PLANT,
                      help="; ".join(f"{v.name}: {v.description}" for v in PLANTS.values()))
-    run.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel",
+    run.add_argument("--algorithm", choices=ALGORITHMS, default=DEFAULT_ALGORITHM,
                      help="exchange order: gauss-seidel (the controller acts on the sensors of the same step) "
                           "or jacobi (one step of latency, as libcosim)")
     run.add_argument("--overwrite", action="store_true",

@@ -16,9 +16,10 @@ from interface.scenario import Scenario
 from interface.signals import COMMAND_NAMES, SENSOR_NAMES
 
 from .master.interrupts import deferred
-from .master import time_grid
+from .master import ALGORITHMS, time_grid
 
-ALGORITHMS = ("gauss-seidel", "jacobi")
+# The orders are the master's; a vehicle run takes the paper's control step unless told otherwise.
+DEFAULT_ALGORITHM = "gauss-seidel"
 
 
 class SignalFault(RuntimeError):
@@ -27,7 +28,7 @@ class SignalFault(RuntimeError):
 
 def simulate_standalone(scenario: Scenario, controller, step_size: float,
                         on_row: Callable[[float, Mapping[str, float]], None],
-                        should_stop: Callable[[], bool] = lambda: False, algorithm: str = "gauss-seidel") -> float:
+                        should_stop: Callable[[], bool] = lambda: False, algorithm: str = DEFAULT_ALGORITHM) -> float:
     """Step plant and controller at `step_size` in `algorithm`'s order, handing every row to
     `on_row(t, signals)`, until `should_stop()` or the scenario's end time. Each row holds the
     sensors of t and the commands computed from them; t runs on the master's time grid, so that a

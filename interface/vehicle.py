@@ -52,6 +52,11 @@ def vehicle_mass(vehicle: Mapping[str, Any]) -> float:
     return 3 * vehicle["module_mass"] + 6 * vehicle["wheel_mass"]
 
 
+def wheel_spin_inertia(vehicle: Mapping[str, Any]) -> float:
+    """A wheel's inertia about its axle [kg m^2]: a uniform disc."""
+    return 0.5 * vehicle["wheel_mass"] * vehicle["wheel_radius"] ** 2
+
+
 def side_view(vehicle: Mapping[str, Any], x: float, z: float, pitch: float, bend: float,
               ext_front: float, ext_rear: float) -> dict[str, np.ndarray]:
     """Axle centres (front, middle, rear) and the outlines of the front and rear modules in the

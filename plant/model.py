@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from interface.vehicle import vehicle_mass
+from interface.vehicle import vehicle_mass, wheel_spin_inertia
 
 from .exudyn_build import eii, exu
 from .terrain import HALF_WIDTH, Profile, contact_mesh
@@ -55,9 +55,10 @@ def _box_inertia(mass: float, lx: float, ly: float, lz: float) -> np.ndarray:
     return mass / 12.0 * np.diag([ly**2 + lz**2, lx**2 + lz**2, lx**2 + ly**2])
 
 
-def _wheel_inertia(mass: float, radius: float, width: float) -> np.ndarray:
+def _wheel_inertia(vehicle: dict) -> np.ndarray:
+    mass, radius, width = vehicle["wheel_mass"], vehicle["wheel_radius"], vehicle["wheel_width"]
     across = mass * (3 * radius**2 + width**2) / 12.0
-    return np.diag([across, 0.5 * mass * radius**2, across])
+    return np.diag([across, wheel_spin_inertia(vehicle), across])
 
 
 def settled_sinkage(vehicle: dict, stiffness: float, gravity: float) -> float:
@@ -87,7 +88,7 @@ def build(mbs: exu.MainSystem, params: dict, profile: np.ndarray, friction: floa
     d_eff = 2.0 * s["contact_damping"]
 
     module_inertia = _box_inertia(v["module_mass"], v["module_length"], v["module_width"], v["module_height"])
-    wheel_inertia = _wheel_inertia(v["wheel_mass"], r, v["wheel_width"])
+    wheel_inertia = _wheel_inertia(v)
     zero = np.zeros((3, 3))
     jt = exu.JointType
     joint_types = [jt.PrismaticX, jt.PrismaticY, jt.PrismaticZ, jt.RevoluteZ, jt.RevoluteY, jt.RevoluteX,

@@ -113,12 +113,6 @@ class Kinematics:
             centres += [(x + across_x, z + across_z), (x - across_x, z - across_z)]
         return centres
 
-    def poses(self, q) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Axle centres (3, 3) and rotations (3, 3, 3) of front, middle, rear module; wheel
-        centres x-z (6, 2)."""
-        axles, rotations = self.frames(q)
-        return np.array(axles), np.array(rotations), np.array(self.wheel_centres(axles, rotations))
-
 
 class Plant:
     """The vehicle on the scenario's terrain; see docs/design.md for the interface."""

@@ -12,11 +12,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from .errors import CosimError
 from .slave import Slave
 from .ssp import SystemStructure
 
-ALGORITHMS = ("jacobi", "gauss-seidel")
 
 
 @dataclass
@@ -94,9 +92,5 @@ def stepping_order(system: SystemStructure) -> list[str]:
     return order + [c.name for c in system.components if c.name not in order]
 
 
-def make_algorithm(name: str, system: SystemStructure, slaves: Mapping[str, Slave], routes: Sequence[Route]):
-    if name == "jacobi":
-        return Jacobi(system, slaves, routes)
-    if name == "gauss-seidel":
-        return GaussSeidel(system, slaves, routes)
-    raise CosimError(f"unknown algorithm {name!r} (expected {' or '.join(ALGORITHMS)})")
+ALGORITHM_CLASSES = {algorithm.name: algorithm for algorithm in (Jacobi, GaussSeidel)}
+ALGORITHMS = tuple(ALGORITHM_CLASSES)

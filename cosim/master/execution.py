@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .algorithm import ALGORITHMS, Route, connect, make_algorithm
+from .algorithm import ALGORITHM_CLASSES, ALGORITHMS, Route, connect
 from .errors import CosimError, FmuFault
 from .interrupts import deferred
 from .observers import CsvRecorder, Observer, ProgressObserver
@@ -90,7 +90,7 @@ class Execution:
                     for slave in self.slaves.values():
                         slave.load(unzip_root)
                 routes = connect(self.system, self.slaves)
-                algorithm = make_algorithm(self.algorithm_name, self.system, self.slaves, routes)
+                algorithm = ALGORITHM_CLASSES[self.algorithm_name](self.system, self.slaves, routes)
                 columns = [f"{s.name}.{n}" for s in self.slaves.values() for n in s.column_names]
                 with deferred:
                     _initialize(self.system, self.slaves, routes, self.start_time, self.stop_time)
@@ -173,11 +173,7 @@ def simulate_ssp(ssp_dir: str | Path, stop_time: float | None = None, step_size:
         summary["reason"] = summary["reason"] or str(error)
         raise
     finally:
-        write_summary(out_dir / "summary.json", summary)
-
-
-def write_summary(path: Path, summary: Mapping[str, Any]) -> None:
-    write_json(path, summary)
+        write_json(out_dir / "summary.json", summary)
 
 
 def time_grid(start_time: float, n_steps: int, step_size: float) -> list[float]:
