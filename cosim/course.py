@@ -1,6 +1,7 @@
 """Random courses ("non-deterministic relief"): from a seed, a scenario terrain of obstacles drawn
 from steps, drops, ditches, trenches, ramps up and down, plateaus, pits and steps on ramps,
-optionally with small roughness.
+optionally with small roughness along the track, and in 3D: a cross slope, obstacles turned
+about the vertical, roughness across the track too (a heightmap).
 
 The same seed and settings give the same course on every machine: every draw comes from one
 numpy Generator seeded explicitly, never from global state.
@@ -20,7 +21,8 @@ import tomli_w
 
 from interface.config import ConfigError, check_range, coerce_like, load_toml, merge_overrides
 from interface.resources import data_file
-from interface.scenario import RAMP_MAX_DEG, START_CLEARANCE, obstacle_end, profile_from_obstacles, scenario_from_dict
+from interface.scenario import (CROSS_SLOPE_MAX_DEG, OBSTACLE_ANGLE_MAX_DEG, RAMP_MAX_DEG, START_CLEARANCE,
+                                obstacle_end, profile_from_obstacles, scenario_from_dict)
 from interface.vehicle import load_vehicle
 
 DEFAULT_SETTINGS = data_file("sweeps", "course_defaults.toml")
@@ -66,6 +68,16 @@ def _check_settings(settings: Mapping[str, Any], source: str | Path) -> None:
     _check_span(settings["gap"], source, "gap", low=0.0)
     check_range(settings["roughness"]["amplitude"], 0.0, 0.1, source, "roughness.amplitude")
     check_range(settings["roughness"]["spacing"], 0.02, None, source, "roughness.spacing")
+    _check_span(settings["cross_slope_deg"], source, "cross_slope_deg", -CROSS_SLOPE_MAX_DEG, CROSS_SLOPE_MAX_DEG)
+    _check_span(settings["obstacle_angle_deg"], source, "obstacle_angle_deg", -OBSTACLE_ANGLE_MAX_DEG,
+                OBSTACLE_ANGLE_MAX_DEG)
+    rough = settings["roughness_2d"]
+    check_range(rough["amplitude"], 0.0, 0.1, source, "roughness_2d.amplitude")
+    check_range(rough["spacing"], 0.02, None, source, "roughness_2d.spacing")
+    check_range(rough["half_width"], 0.0, 2.0, source, "roughness_2d.half_width")
+    if rough["amplitude"] > 0 and settings["roughness"]["amplitude"] > 0:
+        raise ConfigError(source, "roughness_2d", "roughness along the track ([roughness]) and across it "
+                                                  "([roughness_2d]) exclude each other")
     for kind in set(kinds):
         for size in KINDS[kind]:
             key = f"{kind}.{size}"
@@ -106,6 +118,8 @@ class Course:
     profile: np.ndarray | None                   # the rough polyline, or None for a plain course
     goal_x: float
     end_time_margin: tuple[float, float]         # (time_factor, time_per_obstacle)
+    cross_slope_deg: float = 0.0
+    heightmap: dict[str, Any] | None = None      # as terrain.heightmap holds it (heights inline)
 
     @property
     def kinds(self) -> tuple[str, ...]:
@@ -118,8 +132,14 @@ class Course:
 
     def terrain(self, friction: float) -> dict[str, Any]:
         if self.profile is None:
-            return {"friction": friction, "obstacles": [dict(o) for o in self.obstacles]}
-        return {"friction": friction, "profile": [[float(x), float(z)] for x, z in self.profile]}
+            terrain = {"friction": friction, "obstacles": [dict(o) for o in self.obstacles]}
+        else:
+            terrain = {"friction": friction, "profile": [[float(x), float(z)] for x, z in self.profile]}
+        if self.cross_slope_deg:
+            terrain["cross_slope_deg"] = self.cross_slope_deg
+        if self.heightmap is not None:
+            terrain["heightmap"] = copy.deepcopy(self.heightmap)
+        return terrain
 
     def end_time(self, speed: float) -> float:
         factor, per_obstacle = self.end_time_margin
@@ -145,9 +165,15 @@ def generate_course(seed: int, settings: Mapping[str, Any] | None = None,
     kinds = tuple(str(k) for k in rng.choice(settings["kinds"], size=settings["obstacle_count"]))
     features = []
     x = float(settings["first_x"])
+    # the 3D options draw only where they are on, so that a course without them stays the same
+    angles = settings["obstacle_angle_deg"]
     for kind in kinds:
         sizes = {size: round(_draw(rng, settings[kind][size]), 3) for size in KINDS[kind]}
-        features.append(Feature(kind=kind, sizes=sizes, obstacles=_obstacles_of(kind, round(x, 3), sizes)))
+        obstacles = _obstacles_of(kind, round(x, 3), sizes)
+        if angles["min"] or angles["max"]:  # every edge of a feature at one angle
+            angle = round(_draw(rng, angles), 1)
+            obstacles = tuple({**o, "angle_deg": angle} for o in obstacles)
+        features.append(Feature(kind=kind, sizes=sizes, obstacles=obstacles))
         x = features[-1].end + _draw(rng, settings["gap"])
     goal_x = round(features[-1].end + settings["run_out"], 3)
     profile = None
@@ -156,8 +182,29 @@ def generate_course(seed: int, settings: Mapping[str, Any] | None = None,
         flat_until = 2 * vehicle["axle_spacing"] + vehicle["wheel_radius"] + START_CLEARANCE
         profile = _roughen(profile_from_obstacles(obstacles, end_x=goal_x), rng,
                            settings["roughness"]["amplitude"], settings["roughness"]["spacing"], flat_until)
+    slopes = settings["cross_slope_deg"]
+    cross_slope = round(_draw(rng, slopes), 1) if slopes["min"] or slopes["max"] else 0.0
+    heightmap = None
+    if settings["roughness_2d"]["amplitude"] > 0:
+        flat_until = 2 * vehicle["axle_spacing"] + vehicle["wheel_radius"] + START_CLEARANCE
+        heightmap = _rough_heightmap(rng, settings["roughness_2d"], flat_until, goal_x)
     return Course(seed=seed, features=tuple(features), profile=profile, goal_x=goal_x,
-                  end_time_margin=(settings["time_factor"], settings["time_per_obstacle"]))
+                  end_time_margin=(settings["time_factor"], settings["time_per_obstacle"]),
+                  cross_slope_deg=cross_slope, heightmap=heightmap)
+
+
+def _rough_heightmap(rng: np.random.Generator, rough: Mapping[str, float], flat_until: float,
+                     goal_x: float) -> dict[str, Any]:
+    """Bumps on a grid from the start's end to the goal, across the track to +-half_width;
+    the nodes under the start and on the map's border stay at zero (no wall around it)."""
+    spacing, half_width = rough["spacing"], rough["half_width"]
+    columns = int(math.ceil((goal_x - flat_until) / spacing)) + 2
+    rows = max(2, int(round(2 * half_width / spacing)) + 1)
+    heights = np.round(rng.uniform(-rough["amplitude"], rough["amplitude"], size=(rows, columns)), 4)
+    heights[[0, -1], :] = 0.0
+    heights[:, [0, -1]] = 0.0
+    return {"heights": heights.tolist(), "spacing": spacing,
+            "origin": [round(flat_until + spacing, 3), round(-(rows - 1) * spacing / 2, 6)]}
 
 
 def _obstacles_of(kind: str, x: float, sizes: Mapping[str, float]) -> tuple[dict[str, Any], ...]:
@@ -213,9 +260,15 @@ def course_scenario_text(scenario: Mapping[str, Any], course: Course, command: s
     for feature in course.features:
         sizes = ", ".join(f"{k.removesuffix('_deg')} {v} {'deg' if k.endswith('_deg') else 'm'}"
                           for k, v in feature.sizes.items())
+        if "angle_deg" in feature.obstacles[0]:
+            sizes += f", edges turned {feature.obstacles[0]['angle_deg']} deg"
         header.append(f"#   {feature.kind} at x = {feature.x} m: {sizes}")
     if course.profile is not None:
         header.append("#   with roughness: the terrain is the profile below")
+    if course.cross_slope_deg:
+        header.append(f"#   on a cross slope of {course.cross_slope_deg} deg (rising to the left)")
+    if course.heightmap is not None:
+        header.append("#   with roughness across the track: the heightmap below")
     return "\n".join(header) + "\n" + tomli_w.dumps(scenario)
 
 
@@ -229,6 +282,12 @@ def add_course_command(subparsers: argparse._SubParsersAction) -> argparse.Argum
     parser.add_argument("--settings", default=str(DEFAULT_SETTINGS), help="course settings file")
     parser.add_argument("--obstacles", type=int, help="number of obstacles (overrides obstacle_count)")
     parser.add_argument("--roughness", type=float, help="bump amplitude [m] (overrides roughness.amplitude)")
+    parser.add_argument("--cross-slope", type=float, metavar="DEG",
+                        help="cross slope [deg], rising to the left (overrides cross_slope_deg)")
+    parser.add_argument("--angles", type=float, metavar="DEG",
+                        help="obstacle edges turned by up to +-DEG (overrides obstacle_angle_deg)")
+    parser.add_argument("--roughness-2d", type=float, metavar="M",
+                        help="bump amplitude across the track too [m] (overrides roughness_2d.amplitude)")
     parser.add_argument("--friction", type=float, default=BASE_SCENARIO["terrain"]["friction"])
     parser.add_argument("--speed", type=float, default=BASE_SCENARIO["speed"])
     parser.add_argument("--name", help="scenario name (default course-<seed>)")
@@ -253,6 +312,12 @@ def course_command(args: argparse.Namespace) -> int:
         overrides["obstacle_count"] = args.obstacles
     if args.roughness is not None:
         overrides["roughness"] = {"amplitude": args.roughness}
+    if args.cross_slope is not None:
+        overrides["cross_slope_deg"] = {"min": args.cross_slope, "max": args.cross_slope}
+    if args.angles is not None:
+        overrides["obstacle_angle_deg"] = {"min": -args.angles, "max": args.angles}
+    if args.roughness_2d is not None:
+        overrides["roughness_2d"] = {"amplitude": args.roughness_2d}
     settings = load_course_settings(args.settings, overrides, overrides_source="command line")
     course = generate_course(args.seed, settings)
     base = copy.deepcopy(BASE_SCENARIO)
@@ -267,6 +332,9 @@ def course_command(args: argparse.Namespace) -> int:
     command = " ".join(["python -m cosim course", f"--seed {args.seed}", f"--settings {_shown(args.settings)}",
                         *([f"--obstacles {args.obstacles}"] if args.obstacles is not None else []),
                         *([f"--roughness {args.roughness}"] if args.roughness is not None else []),
+                        *([f"--cross-slope {args.cross_slope}"] if args.cross_slope is not None else []),
+                        *([f"--angles {args.angles}"] if args.angles is not None else []),
+                        *([f"--roughness-2d {args.roughness_2d}"] if args.roughness_2d is not None else []),
                         f"--friction {args.friction}", f"--speed {args.speed}", f"--out {args.out}"])
     try:
         out.parent.mkdir(parents=True, exist_ok=True)

@@ -17,7 +17,7 @@ import tomli_w
 from controller import load_settings
 from interface.config import ConfigError, decode_text, parse_toml
 from interface.resources import scenario_path
-from interface.scenario import Scenario, scenario_from_dict
+from interface.scenario import Scenario, heightmap_inline, scenario_from_dict
 from interface.vehicle import vehicle_mass
 from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, GROUND_TRUTH_NAMES, SENSOR_NAMES, mode_name
 from interface.variants import CONTROLLERS, DEFAULT_CONTROLLER, DEFAULT_PLANT, PLANTS, variant
@@ -65,7 +65,11 @@ def run_scenario(scenario: str | Path | Mapping[str, Any], coupling: str = "cosi
     if algorithm not in ALGORITHMS:
         raise ConfigError("run", "algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
     text, source, digest = scenario_text(scenario)
-    scn = scenario_from_dict(parse_toml(text, source), source=source)
+    data = parse_toml(text, source)
+    scn = scenario_from_dict(data, source=source)
+    inline = heightmap_inline(data, scn)
+    if inline is not None:  # the FMUs get the scenario's text alone, without its folder
+        text = tomli_w.dumps(inline)
     # read before anything runs: a bad [controller] table fails here, naming the scenario
     settings = controller_settings(scn)
     out = Path(out_dir) if out_dir is not None else default_out_dir(scn.name)
@@ -146,7 +150,7 @@ def _run_in(out: Path, scn, text: str, digest: str, coupling: str, controller: s
 
             traj = read_trajectory(out / "trajectory.csv")
             title = f"{scn.name}: {summary['outcome']} ({coupling}, friction {scn.friction})"
-            filmstrip(out / "filmstrip.png", traj, scn.profile, scn.params["vehicle"], title=title)
+            filmstrip(out / "filmstrip.png", traj, scn.profile, scn.params["vehicle"], title=title, relief=scn.relief)
             signal_plot(out / "signals.png", traj, title=title)
         except Interrupted as error:  # the run is whole, its pictures are not
             summary.update(outcome="interrupted", reason=f"{error} while drawing the plots")

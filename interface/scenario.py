@@ -9,11 +9,15 @@ from typing import Any
 import numpy as np
 
 from .config import ConfigError, check_name, check_range, coerce_like, load_toml, require
+from .relief import HALF_WIDTH, Band, Heightmap, Relief, obstacle_band
 from .resources import DEFAULT_VEHICLE
 from .vehicle import SECTIONS as VEHICLE_SECTIONS, load_vehicle
 
 TOP_KEYS = {"name", "end_time", "goal_x", "speed", "terrain", "vehicle", "sensors", "solver", "controller"}
-TERRAIN_KEYS = {"friction", "profile", "obstacles"}
+TERRAIN_KEYS = {"friction", "profile", "obstacles", "cross_slope_deg", "heightmap"}
+HEIGHTMAP_KEYS = {"file", "heights", "spacing", "origin"}
+CROSS_SLOPE_MAX_DEG = 20.0
+OBSTACLE_ANGLE_MAX_DEG = 45.0
 OBSTACLE_KEYS = {"step": {"height"}, "descent": {"depth"}, "ditch": {"depth", "width"}, "ramp": {"length", "rise"}}
 # A ramp steeper than this is a wall, not a slope to drive on [deg].
 RAMP_MAX_DEG = 30.0
@@ -40,6 +44,10 @@ class Scenario:
     controller: dict[str, Any] = field(default_factory=dict)  # overrides for the controller file
     source: str = "<scenario>"
     obstacles: tuple[dict[str, Any], ...] = ()
+    # the terrain in 3D (interface/relief.py) where it is more than the profile extruded across
+    # the track (a cross slope, an angled obstacle or a heightmap); the profile is then its
+    # section at y = 0 without the cross slope and the heightmap
+    relief: Relief | None = None
 
 
 def load_scenario(path: str | Path, vehicle_path: str | Path = DEFAULT_VEHICLE) -> Scenario:
@@ -78,16 +86,29 @@ def scenario_from_dict(data: Mapping[str, Any], source: str | Path = "<scenario>
         raise ConfigError(source, "terrain", "expected exactly one of 'profile' or 'obstacles'")
     if "profile" in terrain:
         profile = _check_profile(terrain["profile"], source)
+        square = profile
     else:
         obstacles = _check_obstacles(terrain["obstacles"], source)
         profile = profile_from_obstacles(obstacles, end_x=goal_x)
+        square = profile_from_obstacles(tuple(o for o in obstacles if not o.get("angle_deg")), end_x=goal_x)
+    cross_slope_deg = coerce_like(0.0, terrain.get("cross_slope_deg", 0.0), source, "terrain.cross_slope_deg")
+    check_range(cross_slope_deg, -CROSS_SLOPE_MAX_DEG, CROSS_SLOPE_MAX_DEG, source, "terrain.cross_slope_deg")
+    heightmap = _check_heightmap(terrain["heightmap"], source) if "heightmap" in terrain else None
+    angled = [(i, o) for i, o in enumerate(obstacles) if o.get("angle_deg")]
+    relief = None
+    if cross_slope_deg or angled or heightmap is not None:
+        relief = Relief(bands=(Band(0.0, square), *(obstacle_band(o) for _, o in angled)),
+                        cross_slope=float(np.tan(np.radians(cross_slope_deg))), heightmap=heightmap,
+                        x_range=(float(profile[0, 0]), float(profile[-1, 0])))
     controller = data.get("controller", {})
     if not isinstance(controller, Mapping):
         raise ConfigError(source, "controller", "expected a table")
     _check_flat_start(profile, params["vehicle"], source)
+    if relief is not None:
+        _check_plane_start(relief, angled, params["vehicle"], source)
     return Scenario(name=name, end_time=end_time, goal_x=goal_x, speed=speed, friction=friction,
                     profile=profile, params=params, controller=dict(controller), source=str(source),
-                    obstacles=obstacles)
+                    obstacles=obstacles, relief=relief)
 
 
 def _check_profile(raw: Any, source: str | Path) -> np.ndarray:
@@ -130,13 +151,17 @@ def _check_obstacles(raw: Any, source: str | Path) -> tuple[dict[str, Any], ...]
         kind = obstacle.get("type")
         if kind not in OBSTACLE_KEYS:
             raise ConfigError(source, f"{key}.type", f"expected one of {', '.join(OBSTACLE_KEYS)}, got {kind!r}")
-        allowed = {"type", "x"} | OBSTACLE_KEYS[kind]
+        allowed = {"type", "x", "angle_deg"} | OBSTACLE_KEYS[kind]
         for field_name in obstacle:
             if field_name not in allowed:
                 raise ConfigError(source, f"{key}.{field_name}",
                                   f"unknown key for a {kind} (expected {', '.join(sorted(allowed))})")
         entry: dict[str, Any] = {"type": kind}
-        for field_name in sorted(allowed - {"type"}):
+        if "angle_deg" in obstacle:  # edges turned about the vertical; > 0: the left end is nearer
+            angle = coerce_like(0.0, obstacle["angle_deg"], source, f"{key}.angle_deg")
+            check_range(angle, -OBSTACLE_ANGLE_MAX_DEG, OBSTACLE_ANGLE_MAX_DEG, source, f"{key}.angle_deg")
+            entry["angle_deg"] = angle
+        for field_name in sorted(allowed - {"type", "angle_deg"}):
             value = coerce_like(0.0, require(obstacle, field_name, source, key + "."), source, f"{key}.{field_name}")
             if field_name == "rise":  # signed: < 0 runs down
                 check_range(value, -20.0, 20.0, source, f"{key}.rise")
@@ -156,6 +181,95 @@ def _check_obstacles(raw: Any, source: str | Path) -> tuple[dict[str, Any], ...]
         last_end = obstacle_end(entry)
         checked.append(entry)
     return tuple(checked)
+
+
+def _check_heightmap(raw: Any, source: str | Path) -> Heightmap:
+    key = "terrain.heightmap"
+    if not isinstance(raw, Mapping):
+        raise ConfigError(source, key, 'expected a table { file = "relief.csv", spacing = ..., origin = [x0, y0] }')
+    for field_name in raw:
+        if field_name not in HEIGHTMAP_KEYS:
+            raise ConfigError(source, f"{key}.{field_name}",
+                              f"unknown key (expected {', '.join(sorted(HEIGHTMAP_KEYS))})")
+    spacing = coerce_like(0.0, require(raw, "spacing", source, key + "."), source, f"{key}.spacing")
+    check_range(spacing, 0.01, 10.0, source, f"{key}.spacing")
+    origin = require(raw, "origin", source, key + ".")
+    if (not isinstance(origin, list) or len(origin) != 2
+            or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) for v in origin)):
+        raise ConfigError(source, f"{key}.origin", f"expected [x0, y0] finite numbers, got {origin!r}")
+    if ("file" in raw) == ("heights" in raw):
+        raise ConfigError(source, key, "expected exactly one of 'file' (a CSV of heights) or 'heights' (rows of numbers)")
+    if "file" in raw:
+        name = raw["file"]
+        if not isinstance(name, str) or not name:
+            raise ConfigError(source, f"{key}.file", f"expected a file name, got {name!r}")
+        base = Path(source).parent if Path(str(source)).is_file() else Path.cwd()
+        path = base / name
+        try:
+            heights = np.loadtxt(path, delimiter=",", ndmin=2)
+        except OSError as error:
+            raise ConfigError(source, f"{key}.file", f"{path} cannot be read: {error.strerror or error}") from None
+        except ValueError as error:
+            raise ConfigError(source, f"{key}.file", f"{path} is not a CSV of numbers without a header: {error}") from None
+        where, named = f"{key}.file", f"{path}: "
+    else:
+        rows = raw["heights"]
+        if (not isinstance(rows, list) or not all(isinstance(row, list) for row in rows)
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) for row in rows for v in row)
+                or len({len(row) for row in rows}) > 1):
+            raise ConfigError(source, f"{key}.heights", "expected rows of numbers, all of one length")
+        heights = np.array(rows, dtype=float, ndmin=2)
+        where, named = f"{key}.heights", ""
+    if heights.shape[0] < 2 or heights.shape[1] < 2:
+        raise ConfigError(source, where, f"{named}expected at least 2 rows (y) and 2 columns (x), got "
+                                         f"{heights.shape[0]} x {heights.shape[1]}")
+    if not np.all(np.isfinite(heights)) or np.abs(heights).max() > 20.0:
+        raise ConfigError(source, where, f"{named}heights must be finite and within +-20 m")
+    heightmap = Heightmap(heights=heights, spacing=spacing, origin=(float(origin[0]), float(origin[1])))
+    _, _, y_low, y_high = heightmap.extent
+    if y_low < -HALF_WIDTH or y_high > HALF_WIDTH:
+        raise ConfigError(source, f"{key}.origin", f"the map spans y from {y_low:g} to {y_high:g} m; the terrain "
+                                                   f"reaches y = +-{HALF_WIDTH:g} m")
+    return heightmap
+
+
+def heightmap_inline(data: Mapping[str, Any], scenario: Scenario) -> dict[str, Any] | None:
+    """The scenario's table (as its file holds it) with a heightmap file's heights written in
+    as terrain.heightmap.heights: what runs where the file is not (an FMU is given the text
+    alone); None if the scenario reads no heightmap file."""
+    heightmap = data.get("terrain", {}).get("heightmap", {})
+    if "file" not in heightmap:
+        return None
+    inline = {key: value for key, value in heightmap.items() if key != "file"}
+    inline["heights"] = scenario.relief.heightmap.heights.tolist()
+    return {**data, "terrain": {**data["terrain"], "heightmap": inline}}
+
+
+def _check_plane_start(relief: Relief, angled: list, vehicle: Mapping[str, Any], source: str | Path) -> None:
+    """Under the vehicle's start the ground is a plane, level along x and tilted across by the
+    cross slope alone: no angled obstacle's edge and no heightmap relief there."""
+    r, spacing = vehicle["wheel_radius"], vehicle["axle_spacing"]
+    low, high = -r - START_CLEARANCE, 2 * spacing + r + START_CLEARANCE
+    across = vehicle["track"] / 2 + vehicle["wheel_width"] / 2 + START_CLEARANCE
+    for i, obstacle in angled:
+        band = obstacle_band(obstacle)
+        reach = across * abs(band.tan_angle)
+        if np.any((band.points[:, 0] > low - reach) & (band.points[:, 0] < high + reach)):
+            raise ConfigError(source, f"terrain.obstacles[{i}]",
+                              f"the obstacle at its angle reaches the start: the vehicle needs a plane from x = "
+                              f"{low:.2f} to {high:.2f} m and y = +-{across:.2f} m")
+    heightmap = relief.heightmap
+    if heightmap is not None:
+        rows, columns = heightmap.heights.shape
+        xs = heightmap.origin[0] + heightmap.spacing * np.arange(columns)
+        ys = heightmap.origin[1] + heightmap.spacing * np.arange(rows)
+        s = heightmap.spacing
+        near_x = (xs > low - s) & (xs < high + s)
+        near_y = (ys > -across - s) & (ys < across + s)
+        if np.any(heightmap.heights[np.ix_(near_y, near_x)] != 0.0):
+            raise ConfigError(source, "terrain.heightmap",
+                              f"the map is not zero under the start: the vehicle needs a plane from x = {low:.2f} "
+                              f"to {high:.2f} m and y = +-{across:.2f} m")
 
 
 def obstacle_end(obstacle: Mapping[str, Any]) -> float:

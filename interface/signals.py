@@ -3,7 +3,7 @@
 Conventions (SI units throughout):
 - x forward, y to the left, z up; the vehicle drives towards +x.
 - pitch > 0 nose up (front higher than rear); roll > 0 right side down
-  (a right-handed rotation about +x).
+  (a right-handed rotation about +x); yaw > 0 turned left (a right-handed rotation about +z).
 - wheels 1, 2 front left and right; 3, 4 middle; 5, 6 rear.
 - wheel speed and wheel torque > 0 roll the vehicle forward.
 - bend angle > 0 lifts the front module; extensions grow from 0 (retracted) to the
@@ -42,6 +42,9 @@ SENSORS: tuple[Signal, ...] = (
     Signal("ext_front_rate", "m/s", "front module extension speed"),
     Signal("ext_rear_rate", "m/s", "rear module extension speed"),
     *_wheels("wheel_speed", "rad/s", "wheel angular speed relative to its module, > 0 rolls forward"),
+    # beyond the paper
+    Signal("gyro_yaw_rate", "rad/s", "yaw-rate gyro on the middle module: angular speed about the module's "
+                                     "own vertical axis, > 0 turns left; [sensors] gyro_noise_std, gyro_bias"),
 )
 
 COMMANDS: tuple[Signal, ...] = (
@@ -53,9 +56,11 @@ COMMANDS: tuple[Signal, ...] = (
 
 GROUND_TRUTH: tuple[Signal, ...] = (
     Signal("x", "m", "middle axle x (world)"),
+    Signal("y", "m", "middle axle y (world), > 0 to the left of the start"),
     Signal("z", "m", "middle axle z (world)"),
     Signal("pitch", "rad", "middle module pitch, nose up > 0"),
     Signal("roll", "rad", "middle module roll, right side down > 0"),
+    Signal("yaw", "rad", "middle module heading about +z from +x, > 0 turned left (not wrapped)"),
     Signal("x_front", "m", "front axle x (world)"),
     Signal("x_rear", "m", "rear axle x (world)"),
     *_wheels("fn", "N", "normal contact force between wheel and terrain"),

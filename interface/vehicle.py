@@ -33,6 +33,7 @@ _RANGES: dict[str, tuple[float | None, float | None]] = {
     "sensors.range_3_angle_deg": (0.0, 90.0),
     "sensors.range_max": (0.1, 100.0),
     "sensors.range_dropout": (0.0, 1.0),
+    "sensors.gyro_bias": (-1.0, 1.0),
     "sensors.latency": (0.0, LATENCY_MAX),
     "solver.step_size": (1e-5, 0.01),
     "solver.spectral_radius": (0.0, 1.0),
@@ -77,6 +78,43 @@ def side_view(vehicle: Mapping[str, Any], x: float, z: float, pitch: float, bend
 
     return {"axles": np.array([front, middle, rear]),
             "modules": [bar(middle, front), bar(rear, middle)]}
+
+
+def top_view(vehicle: Mapping[str, Any], x: float, y: float, yaw: float, pitch: float, bend: float,
+             ext_front: float, ext_rear: float) -> dict[str, Any]:
+    """Axle centres (front, middle, rear) and the outlines of the front and rear modules and of
+    the six wheels in the x-y plane, seen from above: the middle module's heading (yaw, > 0
+    turned left) with the modules' lengths as the pitch and bend shorten them."""
+    spacing, half_track = vehicle["axle_spacing"], vehicle["track"] / 2
+    heading = np.array([np.cos(yaw), np.sin(yaw)])
+    across = np.array([-heading[1], heading[0]])  # to the left
+    middle = np.array([x, y])
+    rear = middle - (spacing + ext_rear) * np.cos(pitch) * heading
+    front = middle + (spacing + ext_front) * np.cos(pitch + bend) * heading
+
+    def box(a: np.ndarray, b: np.ndarray, half_width: float) -> np.ndarray:
+        return np.array([a + half_width * across, b + half_width * across, b - half_width * across,
+                         a - half_width * across])
+
+    r, half_wheel = vehicle["wheel_radius"], vehicle["wheel_width"] / 2
+    wheels = [box(axle + side * half_track * across - r * heading, axle + side * half_track * across + r * heading,
+                  half_wheel) for axle in (front, middle, rear) for side in (1, -1)]
+    half_width = vehicle["module_width"] / 2
+    return {"axles": np.array([front, middle, rear]),
+            "modules": [box(middle, front, half_width), box(rear, middle, half_width)], "wheels": wheels}
+
+
+def rear_view(vehicle: Mapping[str, Any], y: float, z: float, roll: float) -> dict[str, Any]:
+    """The middle module's cross-section and its two wheel centres (left, right) in the y-z
+    plane, seen from behind, from the middle axle's position and roll (> 0 right side down)."""
+    up = np.array([-np.sin(roll), np.cos(roll)])
+    left = np.array([np.cos(roll), np.sin(roll)])  # +y turned by the roll: a right-handed rotation about +x
+    centre = np.array([y, z])
+    half_w, half_h = vehicle["module_width"] / 2, vehicle["module_height"] / 2
+    section = np.array([centre + half_w * left + half_h * up, centre - half_w * left + half_h * up,
+                        centre - half_w * left - half_h * up, centre + half_w * left - half_h * up])
+    half_track = vehicle["track"] / 2
+    return {"section": section, "wheels": np.array([centre + half_track * left, centre - half_track * left])}
 
 
 def load_vehicle(path: str | Path = DEFAULT_VEHICLE, overrides: Mapping[str, Any] | None = None,

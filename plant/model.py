@@ -48,7 +48,7 @@ class Model:
     body_spheres: np.ndarray           # positions along each module's axis from its axle
     body_radius: float
     body_markers: list                 # tree markers of the body spheres, module by module
-    terrain: dict                      # what fills a contact set: ground marker, profile, friction, ...
+    terrain: dict                      # what fills a contact set: ground marker, mesh, friction, ...
 
 
 def _box_inertia(mass: float, lx: float, ly: float, lz: float) -> np.ndarray:
@@ -67,20 +67,28 @@ def settled_sinkage(vehicle: dict, stiffness: float, gravity: float) -> float:
     return vehicle_mass(vehicle) * gravity / 6.0 / stiffness
 
 
-def initial_pose(terrain: Profile, vehicle: dict, sinkage: float) -> tuple[float, float, float]:
-    """Middle axle x, z and the pitch coordinate of the vehicle at rest, rear axle above x = 0,
-    on the straight line through the ground under the rear and the front axle (level ground
-    for every scenario; the slope tests use an inclined plane)."""
+def initial_pose(terrain: Profile, vehicle: dict, sinkage: float,
+                 cross_slope: float = 0.0) -> tuple[float, float, float, float]:
+    """Middle axle x, z and the pitch and roll coordinates of the vehicle at rest, rear axle
+    above x = 0, middle axle above y = 0, on the straight line through the ground under the
+    rear and the front axle (level ground for every scenario; the slope tests use an inclined
+    plane), tilted across by the cross slope (tan A; the start is then level along x)."""
     spacing = vehicle["axle_spacing"]
     rise = terrain.height_at(2 * spacing) - terrain.height_at(0.0)
     slope = math.atan2(rise, 2 * spacing)
-    clearance = (vehicle["wheel_radius"] - sinkage * math.cos(slope)) / math.cos(slope)
+    roll = math.atan(cross_slope)
+    tilt = math.cos(slope) * math.cos(roll)  # exactly cos(slope) without a cross slope
+    clearance = (vehicle["wheel_radius"] - sinkage * tilt) / tilt
     x = spacing * math.cos(slope)
     z = terrain.height_at(0.0) + clearance + spacing * math.sin(slope)
-    return x, z, -slope  # a positive rotation about +y lowers the nose
+    # a positive rotation about +y lowers the nose, one about +x raises the left side
+    return x, z, -slope, roll
 
 
-def build(mbs: exu.MainSystem, params: dict, profile: np.ndarray, friction: float) -> Model:
+def build(mbs: exu.MainSystem, params: dict, profile: np.ndarray, friction: float,
+          mesh: tuple[np.ndarray, np.ndarray] | None = None, cross_slope: float = 0.0) -> Model:
+    """The vehicle on the extruded profile, or on the triangle mesh of a 3D terrain (points,
+    triangles; plant/surface.py) whose start is tilted across by cross_slope (tan A)."""
     v, s = params["vehicle"], params["solver"]
     r, spacing, track = v["wheel_radius"], v["axle_spacing"], v["track"]
     g = s["gravity"]
@@ -101,7 +109,7 @@ def build(mbs: exu.MainSystem, params: dict, profile: np.ndarray, friction: floa
     inertias = [zero] * 5 + [module_inertia, zero, module_inertia, module_inertia] + [wheel_inertia] * 6
 
     q0 = np.zeros(N_LINKS)
-    q0[0], q0[2], q0[4] = initial_pose(Profile(profile), v, settled_sinkage(v, k_eff, g))
+    q0[0], q0[2], q0[4], q0[5] = initial_pose(Profile(profile), v, settled_sinkage(v, k_eff, g), cross_slope)
 
     node = mbs.AddNode(eii.NodeGenericODE2(referenceCoordinates=[0.0] * N_LINKS, initialCoordinates=q0.tolist(),
                                            initialCoordinates_t=[0.0] * N_LINKS, numberOfODE2Coordinates=N_LINKS))
@@ -125,8 +133,14 @@ def build(mbs: exu.MainSystem, params: dict, profile: np.ndarray, friction: floa
     # set may overlap: the wheels never do (axles stay >= axle_spacing apart, body spheres lie
     # track/2 to the side), but neighbouring body spheres along a module do, so they alternate
     # between two body sets (spheres of different modules stay >= 0.2 m apart).
-    terrain = {"ground_marker": ground_marker, "profile": profile, "friction": friction, "solver": s,
-               "reach_up": r + spacing}
+    if mesh is None:
+        points, triangles = contact_mesh(profile)
+        box = _search_box(np.asarray(points), r + spacing, cells_y=1)
+    else:
+        points, triangles = mesh[0].tolist(), mesh[1].tolist()
+        box = _search_box(mesh[0], r + spacing, cells_y=int(np.clip(2 * HALF_WIDTH / 0.4, 1, 100)))
+    terrain = {"ground_marker": ground_marker, "points": points, "triangles": triangles, "friction": friction,
+               "solver": s, "search_box": box}
     wheel_contact = mbs.AddGeneralContact()
     _fill_terrain_contact(wheel_contact, **terrain)
     wheel_spheres = []
@@ -176,11 +190,11 @@ def _empty_contact(contact: exu.GeneralContact, terrain: dict) -> None:
     contact.Reset(freeMemory=False)  # with the memory freed, filling it again crashes Assemble
     # Assemble wants a friction pairing and a search box even for a set without items
     contact.SetFrictionPairings(np.array([[terrain["friction"]]]))
-    _size_search_tree(contact, terrain["profile"], terrain["reach_up"])
+    _size_search_tree(contact, terrain["search_box"])
 
 
-def _fill_terrain_contact(contact: exu.GeneralContact, ground_marker: exu.MarkerIndex, profile: np.ndarray,
-                          friction: float, solver: dict, reach_up: float) -> None:
+def _fill_terrain_contact(contact: exu.GeneralContact, ground_marker: exu.MarkerIndex, points: list,
+                          triangles: list, friction: float, solver: dict, search_box: tuple) -> None:
     contact.SetFrictionPairings(np.array([[friction]]))
     contact.frictionProportionalZone = solver["friction_proportional_zone"]
     contact.sphereSphereContact = True
@@ -189,21 +203,26 @@ def _fill_terrain_contact(contact: exu.GeneralContact, ground_marker: exu.Marker
     # contact damping never pulls a wheel back onto the terrain (Exudyn's explicit solvers
     # ignore this for sphere-triangle contacts: there the damping does pull)
     contact.keepContactWhilePenetrating = False
-    points, triangles = contact_mesh(profile)
     contact.AddTrianglesRigidBodyBased(rigidBodyMarkerIndex=ground_marker, contactStiffness=solver["contact_stiffness"],
                                        contactDamping=solver["contact_damping"], frictionMaterialIndex=0,
                                        pointList=points, triangleList=triangles, staticTriangles=True)
-    _size_search_tree(contact, profile, reach_up)
+    _size_search_tree(contact, search_box)
 
 
-def _size_search_tree(contact: exu.GeneralContact, profile: np.ndarray, reach_up: float) -> None:
-    """A search box around the terrain and anything the vehicle can reach above it."""
-    xs, zs = profile[:, 0], profile[:, 1]
+def _search_box(points: np.ndarray, reach_up: float, cells_y: int) -> tuple[list, list, list]:
+    """A search box around the terrain's points and anything the vehicle can reach above
+    them, and its cells: about 0.4 m along x (and across, cells_y)."""
+    xs, zs = points[:, 0], points[:, 2]
     margin = 1.0
-    contact.SetSearchTreeBox([xs.min() - margin, -HALF_WIDTH - margin, zs.min() - margin],
-                             [xs.max() + margin, HALF_WIDTH + margin, zs.max() + reach_up + margin])
     cells_x = int(np.clip((xs.max() - xs.min()) / 0.4, 4, 400))
-    contact.SetSearchTreeCellSize([cells_x, 1, 4])
+    return ([xs.min() - margin, -HALF_WIDTH - margin, zs.min() - margin],
+            [xs.max() + margin, HALF_WIDTH + margin, zs.max() + reach_up + margin], [cells_x, cells_y, 4])
+
+
+def _size_search_tree(contact: exu.GeneralContact, search_box: tuple) -> None:
+    low, high, cells = search_box
+    contact.SetSearchTreeBox(low, high)
+    contact.SetSearchTreeCellSize(cells)
 
 
 def joint_stops(v: dict) -> list[tuple[int, float, float, float, float]]:

@@ -13,6 +13,7 @@ from interface.signals import COMMAND_NAMES, GROUND_TRUTH_NAMES, PLANT_OUTPUTS, 
 from . import model as m
 from .exudyn_build import exu
 from .latency import SensorDelay
+from .surface import Surface, mesh_from_relief
 from .terrain import Profile
 
 # A coordinate beyond this [m or rad], or the base moving faster than this [m/s] (the vehicle
@@ -44,6 +45,8 @@ COMMAND_JUMP = 0.02
 # travel in a coarse step, of a stop.
 STOP_RATE = 0.01
 STOP_MARGIN = {"linear": 0.005, "angular": 0.02}
+# The yaw-rate gyro's noise stream, beside [sensors].seed.
+GYRO_STREAM = 1
 OUTPUT_NAMES = SENSOR_NAMES + GROUND_TRUTH_NAMES  # the order _measure computes them in
 assert len(OUTPUT_NAMES) == len(PLANT_OUTPUTS)
 WHEEL_SPEEDS = operator.itemgetter(*m.WHEELS)  # from the coordinate velocities
@@ -113,6 +116,20 @@ class Kinematics:
             centres += [(x + across_x, z + across_z), (x - across_x, z - across_z)]
         return centres
 
+    def wheel_centres_3d(self, axles: list, rotations: list) -> list:
+        """Wheel centres [x, y, z] in wheel order."""
+        centres = []
+        for axle, rotation in zip(axles, rotations):
+            across = [self.half_track * rotation[k][1] for k in range(3)]
+            centres += [[c + a for c, a in zip(axle, across)], [c - a for c, a in zip(axle, across)]]
+        return centres
+
+
+def body_yaw_rate(q: list, q_t: list) -> float:
+    """Angular speed of the middle module about its own z axis (what a yaw-rate gyro on it
+    measures), from the base's yaw, pitch, roll coordinates (Rz Ry Rx) and their rates."""
+    return q_t[3] * math.cos(q[4]) * math.cos(q[5]) - q_t[4] * math.sin(q[5])
+
 
 class Plant:
     """The vehicle on the scenario's terrain; see docs/design.md for the interface."""
@@ -124,6 +141,11 @@ class Plant:
         self._vehicle, self._sensors, self._solver_params = vehicle, sensors, solver
         self._profile_points = np.asarray(scenario.profile, dtype=float)
         self._profile = Profile(self._profile_points)
+        # a 3D terrain (a cross slope, angled obstacles, a heightmap) is queried on its mesh;
+        # an extruded one keeps the profile's 2D queries
+        relief = scenario.relief
+        mesh = mesh_from_relief(relief) if relief is not None else None
+        self._surface = Surface(*mesh) if mesh is not None else None
         self._kinematics = Kinematics(vehicle)
         # rangefinders 1-3: module (front, front, rear), mount along its axis, beam in its frame
         angles = np.radians([sensors[f"range_{i}_angle_deg"] for i in (1, 2, 3)])
@@ -131,6 +153,9 @@ class Plant:
         self._rangefinders = list(zip((0, 0, 2), [sensors[f"range_{i}_mount_x"] for i in (1, 2, 3)],
                                       np.cos(angles).tolist(), (-np.sin(angles)).tolist()))
         self._rng = np.random.default_rng(sensors["seed"])
+        # the gyro (beyond the paper) draws from a stream of its own: the other sensors' noise
+        # stays what it was without it
+        self._gyro_rng = np.random.default_rng([sensors["seed"], GYRO_STREAM])
         self._step = solver["step_size"]
         self._coarse_factor = solver["coarse_step_factor"]
         self._coarse_step = self._coarse_factor * self._step
@@ -142,7 +167,8 @@ class Plant:
 
         self._container = exu.SystemContainer()
         self._mbs = self._container.AddSystem()
-        self._model = m.build(self._mbs, scenario.params, self._profile_points, scenario.friction)
+        self._model = m.build(self._mbs, scenario.params, self._profile_points, scenario.friction, mesh=mesh,
+                              cross_slope=relief.cross_slope if relief is not None else 0.0)
         self._body_spheres = self._model.body_spheres.tolist()
         self._mbs.Assemble()
         self._settings = self._simulation_settings()
@@ -250,6 +276,30 @@ class Plant:
                 step_z = (z_ahead + along * rotation_ahead[2][0]) - (z + along * axis_z)
                 step_sq = max(step_sq, step_x * step_x + step_z * step_z)
         return clearances, math.sqrt(step_sq) / eps
+
+    def _measure_on_surface(self, q: list, q_t: list, axles: list, rotations: list, axles_ahead: list,
+                            rotations_ahead: list, eps: float) -> list:
+        """On a 3D terrain: the wheels' normal forces, and what the body-contact gate needs,
+        against the mesh. The coarse integrator step is not taken there (its test of a wheel
+        rolling on one smooth segment is the profile's, in the vertical plane)."""
+        wheels = self._kinematics.wheel_centres_3d(axles, rotations)
+        wheel_velocities = [[(ahead - now) / eps for now, ahead in zip(centre, centre_ahead)] for centre, centre_ahead
+                            in zip(wheels, self._kinematics.wheel_centres_3d(axles_ahead, rotations_ahead))]
+        self._wheel_loads = self._surface.normal_forces(wheels, wheel_velocities, self._vehicle["wheel_radius"],
+                                                        self._model.contact_stiffness, self._model.contact_damping)
+        spheres, radius = self._body_spheres, self._model.body_radius
+        clearances, step_sq = [], 0.0
+        for axle, rotation, axle_ahead, rotation_ahead in zip(axles, rotations, axles_ahead, rotations_ahead):
+            centres = [[axle[k] + along * rotation[k][0] for k in range(3)] for along in spheres]
+            # nearer than the bound: exact; else the bound (a lower one), as on the profile
+            clearances.append(self._surface.distance(centres, radius + BODY_CLEARANCE_BOUND) - radius)
+            for along in (spheres[0], spheres[-1]):  # an end sphere is a module's fastest
+                step = [(axle_ahead[k] + along * rotation_ahead[k][0]) - (axle[k] + along * rotation[k][0])
+                        for k in range(3)]
+                step_sq = max(step_sq, sum(d * d for d in step))
+        self._body_clearances, self._body_speed = clearances, math.sqrt(step_sq) / eps
+        self._quiet = False
+        return list(self._wheel_loads)
 
     def _commands_steady(self, commands: list) -> bool:
         """No drive command jumped since the last exchange step, and no wheel asks for more
@@ -404,10 +454,15 @@ class Plant:
         ranges = []
         for module, mount, beam_x, beam_z in self._rangefinders:
             axle, rotation = axles[module], rotations[module]
-            ranges.append(self._profile.ray_cast(
-                axle[0] + mount * rotation[0][0], axle[2] + mount * rotation[2][0],
-                rotation[0][0] * beam_x + rotation[0][2] * beam_z, rotation[2][0] * beam_x + rotation[2][2] * beam_z,
-                range_max))
+            if self._surface is None:
+                ranges.append(self._profile.ray_cast(
+                    axle[0] + mount * rotation[0][0], axle[2] + mount * rotation[2][0],
+                    rotation[0][0] * beam_x + rotation[0][2] * beam_z, rotation[2][0] * beam_x + rotation[2][2] * beam_z,
+                    range_max))
+            else:
+                ranges.append(self._surface.ray_cast(
+                    [axle[k] + mount * rotation[k][0] for k in range(3)],
+                    [rotation[k][0] * beam_x + rotation[k][2] * beam_z for k in range(3)], range_max))
         if s["range_noise_std"] > 0:
             ranges = [r + noise for r, noise in zip(ranges, self._rng.normal(0.0, s["range_noise_std"], 3).tolist())]
         if s["range_dropout"] > 0:
@@ -422,11 +477,18 @@ class Plant:
         joints = [-q[m.BEND], q[m.FRONT], -q[m.REAR]]
         if s["joint_noise_std"] > 0:
             joints = [joint + n for joint, n in zip(joints, self._rng.normal(0.0, s["joint_noise_std"], 3).tolist())]
+        yaw_rate = body_yaw_rate(q, q_t) + s["gyro_bias"]
+        if s["gyro_noise_std"] > 0:
+            yaw_rate += float(self._gyro_rng.normal(0.0, s["gyro_noise_std"]))
         values = [*ranges, *inclinations, joints[0], -q_t[m.BEND], joints[1], joints[2],
-                  q_t[m.FRONT], -q_t[m.REAR], *WHEEL_SPEEDS(q_t)]
+                  q_t[m.FRONT], -q_t[m.REAR], *WHEEL_SPEEDS(q_t), yaw_rate]
 
         pitch, roll = pitch_roll(rotations[1])
-        values += [q[0], q[2], pitch, roll, axles[0][0], axles[2][0]]
+        values += [q[0], q[1], q[2], pitch, roll, q[3], axles[0][0], axles[2][0]]
+        if self._surface is not None:
+            values += self._measure_on_surface(q, q_t, axles, rotations, axles_ahead, rotations_ahead, eps)
+            assert len(values) == len(OUTPUT_NAMES)
+            return {name: value + 0.0 for name, value in zip(OUTPUT_NAMES, values)}
         # normal forces with the contact law GeneralContact applies (stiffness in series,
         # damping in parallel), from each wheel's penetration and penetration rate
         wheels = self._kinematics.wheel_centres(axles, rotations)

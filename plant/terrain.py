@@ -11,8 +11,7 @@ from bisect import bisect_left, bisect_right
 
 import numpy as np
 
-# The extruded surface reaches this far to either side of the vehicle's centre line [m].
-HALF_WIDTH = 2.0
+from interface.relief import HALF_WIDTH  # the extruded surface reaches this far to either side
 # Segments this much [m] beyond the reach of a query are visited too, so that rounding cannot
 # leave out one that counts.
 SLACK = 1e-9

@@ -130,3 +130,54 @@ def test_command_line_reports_bad_scenario_without_traceback(tmp_path, label, te
     assert "Traceback" not in result.stderr
     assert str(path) in result.stderr and key in result.stderr and message in result.stderr
     assert not (tmp_path / "out").exists()
+
+
+# The terrain in 3D: (label, text, key, message, heightmap CSV text or None)
+ANGLED = GOOD.replace("height = 0.25 }", "height = 0.25, angle_deg = 20 }")
+HEIGHTMAP = GOOD + 'heightmap = { file = "relief.csv", spacing = 0.1, origin = [3.0, -0.5] }\n'
+BAD_3D = [
+    ("cross slope too steep", GOOD + "cross_slope_deg = 25.0\n", "terrain.cross_slope_deg", "out of range", None),
+    ("angle too large", ANGLED.replace("angle_deg = 20", "angle_deg = 50"), "terrain.obstacles[0].angle_deg",
+     "out of range", None),
+    ("angle not a number", ANGLED.replace("angle_deg = 20", 'angle_deg = "steep"'),
+     "terrain.obstacles[0].angle_deg", "expected a number", None),
+    ("angled edge at the start", ANGLED.replace("x = 2.5", "x = 1.8").replace("angle_deg = 20", "angle_deg = 45"),
+     "terrain.obstacles[0]", "reaches the start", None),
+    ("heightmap file missing", HEIGHTMAP, "terrain.heightmap.file", "cannot be read", None),
+    ("heightmap with a header", HEIGHTMAP, "terrain.heightmap.file", "not a CSV of numbers", "a,b\n0,0\n0,0\n"),
+    ("heightmap of one row", HEIGHTMAP, "terrain.heightmap.file", "at least 2 rows", "0,0,0\n"),
+    ("heightmap under the start", HEIGHTMAP.replace("origin = [3.0, -0.5]", "origin = [0.5, -0.05]"),
+     "terrain.heightmap", "not zero under the start", "0.01,0.01\n0.01,0.01\n"),
+    ("heightmap beyond the side", HEIGHTMAP.replace("origin = [3.0, -0.5]", "origin = [3.0, 1.95]"),
+     "terrain.heightmap.origin", "reaches y = +-2", "0,0\n0,0\n"),
+    ("heightmap unknown key", HEIGHTMAP.replace("spacing", "spcing"), "terrain.heightmap.spcing", "unknown key",
+     "0,0\n0,0\n"),
+    ("heightmap twice", HEIGHTMAP.replace("spacing", "heights = [[0, 0], [0, 0]], spacing"), "terrain.heightmap",
+     "exactly one of 'file'", "0,0\n0,0\n"),
+]
+
+
+@pytest.mark.parametrize("label, text, key, message, csv", BAD_3D, ids=[b[0] for b in BAD_3D])
+def test_bad_3d_terrain_names_file_and_key(tmp_path, label, text, key, message, csv):
+    if csv is not None:
+        (tmp_path / "relief.csv").write_text(csv)
+    path = write(tmp_path, text)
+    with pytest.raises(ConfigError) as caught:
+        load_scenario(path)
+    assert caught.value.source == str(path)
+    assert caught.value.key == key
+    assert message in str(caught.value)
+
+
+def test_a_heightmap_is_read_next_to_its_scenario_and_adds_to_the_obstacles(tmp_path, monkeypatch):
+    (tmp_path / "relief.csv").write_text("0,0.1,0\n0,0.2,0\n")  # rows per y, columns per x
+    folder = tmp_path / "elsewhere"
+    folder.mkdir()
+    monkeypatch.chdir(folder)
+    scenario = load_scenario(write(tmp_path, HEIGHTMAP))
+    relief = scenario.relief
+    assert relief.heightmap.heights.shape == (2, 3)
+    assert float(relief.height(3.1, -0.5)) == pytest.approx(0.25 + 0.1)  # on the step, at a node
+    assert float(relief.height(3.1, -0.4)) == pytest.approx(0.25 + 0.2)
+    assert float(relief.height(3.5, 0.0)) == pytest.approx(0.25)  # beyond the map
+    assert load_scenario(write(tmp_path, GOOD)).relief is None  # extruded: the 2D terrain
