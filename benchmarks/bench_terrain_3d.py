@@ -13,6 +13,7 @@ with the load average before and after.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -22,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench_plant_speed import NEW_TREE, run_once
+from bench_plant_speed import NEW_TREE, RUNNER, run_once
 
 from cosim.master.trajectory import read_trajectory
 
@@ -32,7 +33,21 @@ IDENTITY_CASES = (  # name, scenario file, end time [s] (None: the scenario's ow
     ("descent 0.25 m", "scenarios/descent_0.25.toml", 20.0),
     ("standard course", "scenarios/standard_course.toml", 40.0),
 )
-SPEED_CASE = ("flat, 20 s", "scenarios/flat.toml", None)
+# flat.toml driven for 8 m (about 27 s simulated) instead of its 3 m (its ground ends at x = 12 m)
+SPEED_CASE = ("flat, 8 m", "scenarios/flat.toml", {"goal_x": 8.0, "end_time": 60.0})
+# bench_plant_speed's runner with the scenario's keys overridden (a JSON table in place of the end time)
+SPEED_RUNNER = RUNNER.replace('if end_time != "None":\n    data["end_time"] = float(end_time)',
+                              "data.update(json.loads(end_time))")
+assert SPEED_RUNNER != RUNNER
+
+
+def timed_run(tree: Path, scenario: str, overrides: dict, out: Path) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    done = subprocess.run([sys.executable, "-c", SPEED_RUNNER, str(tree), scenario, json.dumps(overrides), str(out)],
+                          env=env, cwd=tree, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"run in {tree} failed:\n{done.stderr}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def largest_difference(baseline: Path, new: Path) -> tuple[float, int, int]:
@@ -70,14 +85,15 @@ def main() -> None:
             identity.append((name, *largest_difference(outs["baseline"], outs["new"])))
         load_before = os.getloadavg()
         timings = {"baseline": [], "new": []}
-        name, scenario, end_time = SPEED_CASE
+        name, scenario, overrides = SPEED_CASE
         for repeat in range(args.repeats):
             for label, tree in trees:
-                result = run_once(tree, scenario, end_time, Path(tmp) / f"speed-{label}-{repeat}")
+                result = timed_run(tree, scenario, overrides, Path(tmp) / f"speed-{label}-{repeat}")
                 timings[label].append(result)
                 print(f"  {name}: {label} {result['wall']:.2f} s wall, {result['cpu']:.2f} s CPU, "
-                      f"load {os.getloadavg()[0]:.2f}", flush=True)
+                      f"{result['outcome']} at {result['sim_time']:.2f} s, load {os.getloadavg()[0]:.2f}", flush=True)
         load_after = os.getloadavg()
+        identity.append((name, *largest_difference(Path(tmp) / "speed-baseline-0", Path(tmp) / "speed-new-0")))
 
     print(f"\nbaseline {args.baseline} against {NEW_TREE}")
     for case, worst, columns, row_difference in identity:

@@ -288,11 +288,13 @@ class Plant:
         self._wheel_loads = self._surface.normal_forces(wheels, wheel_velocities, self._vehicle["wheel_radius"],
                                                         self._model.contact_stiffness, self._model.contact_damping)
         spheres, radius = self._body_spheres, self._model.body_radius
-        clearances, step_sq = [], 0.0
+        centres = [[axle[k] + along * rotation[k][0] for k in range(3)] for axle, rotation in zip(axles, rotations)
+                   for along in spheres]
+        # nearer than the bound: exact; else the bound (a lower one), as on the profile
+        clearances = [distance - radius for distance in
+                      self._surface.distances(centres, len(axles), radius + BODY_CLEARANCE_BOUND)]
+        step_sq = 0.0
         for axle, rotation, axle_ahead, rotation_ahead in zip(axles, rotations, axles_ahead, rotations_ahead):
-            centres = [[axle[k] + along * rotation[k][0] for k in range(3)] for along in spheres]
-            # nearer than the bound: exact; else the bound (a lower one), as on the profile
-            clearances.append(self._surface.distance(centres, radius + BODY_CLEARANCE_BOUND) - radius)
             for along in (spheres[0], spheres[-1]):  # an end sphere is a module's fastest
                 step = [(axle_ahead[k] + along * rotation_ahead[k][0]) - (axle[k] + along * rotation[k][0])
                         for k in range(3)]
@@ -451,18 +453,21 @@ class Plant:
         s = self._sensors
         range_max = s["range_max"]
 
-        ranges = []
-        for module, mount, beam_x, beam_z in self._rangefinders:
-            axle, rotation = axles[module], rotations[module]
-            if self._surface is None:
+        if self._surface is None:
+            ranges = []
+            for module, mount, beam_x, beam_z in self._rangefinders:
+                axle, rotation = axles[module], rotations[module]
                 ranges.append(self._profile.ray_cast(
                     axle[0] + mount * rotation[0][0], axle[2] + mount * rotation[2][0],
                     rotation[0][0] * beam_x + rotation[0][2] * beam_z, rotation[2][0] * beam_x + rotation[2][2] * beam_z,
                     range_max))
-            else:
-                ranges.append(self._surface.ray_cast(
-                    [axle[k] + mount * rotation[k][0] for k in range(3)],
-                    [rotation[k][0] * beam_x + rotation[k][2] * beam_z for k in range(3)], range_max))
+        else:
+            beams = [(axles[module], rotations[module], mount, beam_x, beam_z)
+                     for module, mount, beam_x, beam_z in self._rangefinders]
+            ranges = self._surface.ray_casts(
+                [[axle[k] + mount * rotation[k][0] for k in range(3)] for axle, rotation, mount, _, _ in beams],
+                [[rotation[k][0] * beam_x + rotation[k][2] * beam_z for k in range(3)]
+                 for _, rotation, _, beam_x, beam_z in beams], range_max)
         if s["range_noise_std"] > 0:
             ranges = [r + noise for r, noise in zip(ranges, self._rng.normal(0.0, s["range_noise_std"], 3).tolist())]
         if s["range_dropout"] > 0:

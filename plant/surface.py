@@ -16,8 +16,6 @@ import numpy as np
 
 from interface.relief import Relief
 
-# Cell size of the plan grid that finds the triangles near a query [m].
-CELL = 0.25
 # Heights closer than this [m] are one (no wall between them).
 WALL_MIN = 1e-9
 # How far across an edge its other side is probed [m] (far below any piece's size).
@@ -195,46 +193,33 @@ def _closest_points(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) 
 
 
 class Surface:
-    """The mesh with a plan grid of the triangles each cell touches."""
+    """The mesh, with each triangle's box in the plan for finding those near a query."""
 
     def __init__(self, points: np.ndarray, triangles: np.ndarray):
         self.points, self.triangles = points, triangles
         self.a, self.b, self.c = (points[triangles[:, k]] for k in range(3))
         corners = np.stack([self.a, self.b, self.c])
-        low, high = corners.min(axis=0), corners.max(axis=0)
-        self.origin = low[:, :2].min(axis=0)
-        self.z_range = (float(low[:, 2].min()), float(high[:, 2].max()))
-        cells_low = np.floor((low[:, :2] - self.origin) / CELL).astype(int)
-        cells_high = np.floor((high[:, :2] - self.origin) / CELL).astype(int)
-        self.shape = tuple((cells_high.max(axis=0) + 1).tolist())
-        members: dict[int, list[int]] = {}
-        for index, ((i0, j0), (i1, j1)) in enumerate(zip(cells_low.tolist(), cells_high.tolist())):
-            for i in range(i0, i1 + 1):
-                for j in range(j0, j1 + 1):
-                    members.setdefault(i * self.shape[1] + j, []).append(index)
-        self._cells = {cell: np.array(found) for cell, found in members.items()}
+        self._low, self._high = corners.min(axis=0)[:, :2].T.copy(), corners.max(axis=0)[:, :2].T.copy()
+        self.z_range = (float(corners[:, :, 2].min()), float(corners[:, :, 2].max()))
 
-    def near(self, x_low: float, x_high: float, y_low: float, y_high: float) -> np.ndarray:
-        """Indices of the triangles whose plan box may overlap the box given."""
-        i0, j0 = np.floor((np.array([x_low, y_low]) - self.origin) / CELL).astype(int).tolist()
-        i1, j1 = np.floor((np.array([x_high, y_high]) - self.origin) / CELL).astype(int).tolist()
-        i0, j0, i1, j1 = max(i0, 0), max(j0, 0), min(i1, self.shape[0] - 1), min(j1, self.shape[1] - 1)
-        found = [self._cells[cell] for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)
-                 if (cell := i * self.shape[1] + j) in self._cells]
-        if not found:
-            return np.zeros(0, dtype=int)
-        return np.unique(np.concatenate(found))
+    def near(self, low, high) -> np.ndarray:
+        """Indices of the triangles whose plan box overlaps the box from low to high (x, y)."""
+        return np.flatnonzero((self._low[0] <= high[0]) & (self._high[0] >= low[0])
+                              & (self._low[1] <= high[1]) & (self._high[1] >= low[1]))
 
-    def ray_cast(self, origin, direction, max_range: float) -> float:
-        """Distance along the unit direction to the first triangle it crosses, or max_range."""
-        origin, direction = np.asarray(origin, dtype=float), np.asarray(direction, dtype=float)
-        end = origin + max_range * direction
-        index = self.near(min(origin[0], end[0]), max(origin[0], end[0]), min(origin[1], end[1]),
-                          max(origin[1], end[1]))
+    def ray_casts(self, origins, directions, max_range: float) -> list:
+        """Distance along each unit direction from its origin to the first triangle it
+        crosses, or max_range."""
+        origins, directions = np.asarray(origins, dtype=float), np.asarray(directions, dtype=float)
+        ends = origins + max_range * directions
+        index = self.near(np.minimum(origins, ends).min(axis=0), np.maximum(origins, ends).max(axis=0))
         if len(index) == 0:
-            return max_range
-        a = self.a[index]
-        e1, e2 = self.b[index] - a, self.c[index] - a
+            return [max_range] * len(origins)
+        rays, count = len(origins), len(index)
+        # every ray against every triangle near any of them (Moeller-Trumbore)
+        a = np.tile(self.a[index], (rays, 1))
+        e1, e2 = np.tile(self.b[index], (rays, 1)) - a, np.tile(self.c[index], (rays, 1)) - a
+        origin, direction = np.repeat(origins, count, axis=0), np.repeat(directions, count, axis=0)
         h = np.cross(direction, e2)
         det = np.einsum("ij,ij->i", e1, h)
         ok = np.abs(det) > 1e-14
@@ -242,23 +227,28 @@ class Surface:
         s = origin - a
         u = inverse * np.einsum("ij,ij->i", s, h)
         qv = np.cross(s, e1)
-        v = inverse * (qv @ direction)
+        v = inverse * np.einsum("ij,ij->i", direction, qv)
         t = inverse * np.einsum("ij,ij->i", e2, qv)
         hit = ok & (u >= 0.0) & (v >= 0.0) & (u + v <= 1.0) & (t >= 0.0) & (t < max_range)
-        return float(t[hit].min()) if hit.any() else max_range
+        return np.where(hit, t, max_range).reshape(rays, count).min(axis=1).tolist()
 
-    def _contacts(self, centre: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Closest points of the triangles within reach of a centre, their distances and
-        whether each is inside its face."""
-        index = self.near(centre[0] - reach, centre[0] + reach, centre[1] - reach, centre[1] + reach)
-        if len(index) == 0:
-            empty = np.zeros(0)
-            return np.zeros((0, 3)), empty, empty.astype(bool)
-        closest, face = _closest_points(np.broadcast_to(centre, (len(index), 3)), self.a[index], self.b[index],
-                                        self.c[index])
-        distance = np.linalg.norm(centre - closest, axis=1)
-        within = distance < reach
-        return closest[within], distance[within], face[within]
+    def ray_cast(self, origin, direction, max_range: float) -> float:
+        """ray_casts for one ray."""
+        return self.ray_casts([origin], [direction], max_range)[0]
+
+    def _closest(self, centres: np.ndarray, reach: float) -> tuple[np.ndarray, ...]:
+        """For every centre and every triangle within reach of any centre (flattened, centre
+        by centre): which centre, the closest point, its distance and whether it lies inside
+        the triangle's face."""
+        index = self.near(centres[:, :2].min(axis=0) - reach, centres[:, :2].max(axis=0) + reach)
+        count = len(index)
+        which = np.repeat(np.arange(len(centres)), count)
+        points = np.repeat(centres, count, axis=0)
+        closest, face = _closest_points(points, np.tile(self.a[index], (len(centres), 1)),
+                                        np.tile(self.b[index], (len(centres), 1)),
+                                        np.tile(self.c[index], (len(centres), 1)))
+        offset = points - closest
+        return which, closest, offset, np.sqrt(np.einsum("ij,ij->i", offset, offset)), face
 
     def normal_forces(self, centres: list, velocities: list, radius: float, stiffness: float,
                       damping: float) -> list:
@@ -266,30 +256,36 @@ class Surface:
         damping * depth rate, never pulling, per triangle it overlaps; a contact on an edge or
         a corner counts once, and not at all where the sphere also touches a face (the
         contact points GeneralContact keeps on a closed mesh)."""
+        centres, velocities = np.asarray(centres, dtype=float), np.asarray(velocities, dtype=float)
+        which, closest, offset, distance, face = self._closest(centres, radius)
+        touching = distance < radius
         forces = []
-        for centre, velocity in zip(centres, velocities):
-            centre = np.asarray(centre, dtype=float)
-            closest, distance, face = self._contacts(centre, radius)
-            if not face.any() and len(closest) > 1:  # edges and corners only: each point once
-                _, first = np.unique(np.round(closest, 9), axis=0, return_index=True)
-                closest, distance, face = closest[first], distance[first], face[first]
-            elif face.any():
-                closest, distance = closest[face], distance[face]
-            offset = centre - closest
-            rate = -(offset @ np.asarray(velocity, dtype=float)) / np.maximum(distance, 1e-12)
-            force = stiffness * (radius - distance) + damping * rate
+        for sphere in range(len(centres)):
+            mine = touching & (which == sphere)
+            if not mine.any():
+                forces.append(0.0)
+                continue
+            faces = mine & face
+            if faces.any():
+                chosen = np.flatnonzero(faces)
+            else:  # edges and corners only: each contact point once
+                candidates = np.flatnonzero(mine)
+                _, first = np.unique(np.round(closest[candidates], 9), axis=0, return_index=True)
+                chosen = candidates[first]
+            depth_rate = -(offset[chosen] @ velocities[sphere]) / np.maximum(distance[chosen], 1e-12)
+            force = stiffness * (radius - distance[chosen]) + damping * depth_rate
             forces.append(float(force[force > 0.0].sum()))
         return forces
 
-    def distance(self, points: list, reach: float) -> float:
-        """Distance from the nearest of the points [x, y, z] to the mesh, or reach if none is
-        nearer."""
+    def distances(self, points: list, groups: int, reach: float) -> list:
+        """For each of `groups` equal consecutive groups of the points [x, y, z]: the distance
+        from its nearest point to the mesh, or reach if none is nearer."""
         points = np.asarray(points, dtype=float)
-        low, high = points.min(axis=0) - reach, points.max(axis=0) + reach
-        index = self.near(low[0], high[0], low[1], high[1])
-        if len(index) == 0:
-            return reach
-        count = len(index)
-        closest, _ = _closest_points(np.repeat(points, count, axis=0), np.tile(self.a[index], (len(points), 1)),
-                                     np.tile(self.b[index], (len(points), 1)), np.tile(self.c[index], (len(points), 1)))
-        return min(reach, float(np.linalg.norm(np.repeat(points, count, axis=0) - closest, axis=1).min()))
+        which, _, _, distance, _ = self._closest(points, reach)
+        per_point = np.full(len(points), reach)
+        np.minimum.at(per_point, which, np.minimum(distance, reach))
+        return per_point.reshape(groups, -1).min(axis=1).tolist()
+
+    def distance(self, points: list, reach: float) -> float:
+        """distances for one group."""
+        return self.distances(points, 1, reach)[0]
