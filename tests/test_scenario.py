@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from interface.config import REPO_ROOT, ConfigError
-from interface.scenario import load_scenario
+from interface.config import REPO_ROOT, ConfigError, load_toml
+from interface.scenario import heightmap_inline, load_scenario, scenario_from_dict
 
 GOOD = """
 name = "t"
@@ -181,3 +181,15 @@ def test_a_heightmap_is_read_next_to_its_scenario_and_adds_to_the_obstacles(tmp_
     assert float(relief.height(3.1, -0.4)) == pytest.approx(0.25 + 0.2)
     assert float(relief.height(3.5, 0.0)) == pytest.approx(0.25)  # beyond the map
     assert load_scenario(write(tmp_path, GOOD)).relief is None  # extruded: the 2D terrain
+
+
+def test_a_heightmap_file_is_written_inline_for_where_its_folder_is_not(tmp_path):
+    """What the FMUs are given: the scenario's text alone, with the map's heights in it."""
+    (tmp_path / "relief.csv").write_text("0,0.1,0\n0,0.2,0.05\n")
+    path = write(tmp_path, HEIGHTMAP)
+    data = load_toml(path)
+    inline = heightmap_inline(data, load_scenario(path))
+    assert "file" not in inline["terrain"]["heightmap"]
+    moved = scenario_from_dict(inline, source="an FMU parameter")
+    assert np.array_equal(moved.relief.heightmap.heights, load_scenario(path).relief.heightmap.heights)
+    assert heightmap_inline(load_toml(write(tmp_path, GOOD)), load_scenario(write(tmp_path, GOOD))) is None
