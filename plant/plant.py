@@ -300,8 +300,42 @@ class Plant:
                         for k in range(3)]
                 step_sq = max(step_sq, sum(d * d for d in step))
         self._body_clearances, self._body_speed = clearances, math.sqrt(step_sq) / eps
-        self._quiet = False
+        self._quiet = self._is_quiet_on_surface(q, q_t, rotations, wheels, wheel_velocities)
         return list(self._wheel_loads)
+
+    def _is_quiet_on_surface(self, q: list, q_t: list, rotations: list, wheels: list, wheel_velocities: list) -> bool:
+        """_is_quiet on a 3D terrain: every wheel clear of it or rolling inside one triangle,
+        the tangential speed of its material point at the contact within the slip limit, and
+        no joint moving into its stop."""
+        radius, dt = self._vehicle["wheel_radius"], self._coarse_step
+        speed = max(math.sqrt(sum(v * v for v in velocity)) for velocity in wheel_velocities)
+        reach = radius + COARSE_MARGIN + 2.0 * speed * dt
+        slip_limit = SLIP_FRACTION * self._solver_params["friction_proportional_zone"]
+        # the middle module's angular velocity from the base's Rz Ry Rx rates; the bend and the
+        # wheels turn about the modules' y axis (the same for every module)
+        axis_y, axis_x = [-math.sin(q[3]), math.cos(q[3]), 0.0], [row[0] for row in rotations[1]]
+        omega_base = [q_t[3] * (k == 2) + q_t[4] * axis_y[k] + q_t[5] * axis_x[k] for k in range(3)]
+        module_y = [row[1] for row in rotations[1]]
+        for index, (contact, velocity) in enumerate(zip(self._surface.smooth_contacts(wheels, reach),
+                                                        wheel_velocities)):
+            if contact is False:
+                return False
+            if contact is None:
+                continue
+            normal, offset = contact
+            if math.sqrt(float(offset @ offset)) > radius:  # near the ground, not on it: about to land
+                return False
+            spin = q_t[m.WHEELS[index]] + (q_t[m.BEND] if index < 2 else 0.0)
+            omega = [omega_base[k] + spin * module_y[k] for k in range(3)]
+            arm = (-offset).tolist()  # from the centre to the contact
+            material = [velocity[0] + omega[1] * arm[2] - omega[2] * arm[1],
+                        velocity[1] + omega[2] * arm[0] - omega[0] * arm[2],
+                        velocity[2] + omega[0] * arm[1] - omega[1] * arm[0]]
+            along_normal = sum(v * n for v, n in zip(material, normal.tolist()))
+            tangential = [v - along_normal * n for v, n in zip(material, normal.tolist())]
+            if math.sqrt(sum(v * v for v in tangential)) > slip_limit:
+                return False
+        return self._joints_clear_of_stops(q, q_t, dt)
 
     def _commands_steady(self, commands: list) -> bool:
         """No drive command jumped since the last exchange step, and no wheel asks for more
@@ -338,6 +372,9 @@ class Plant:
             slip = (vx - omega * offset_z) * direction_x + (vz + omega * offset_x) * direction_z
             if abs(slip) > slip_limit:
                 return False
+        return self._joints_clear_of_stops(q, q_t, dt)
+
+    def _joints_clear_of_stops(self, q: list, q_t: list, dt: float) -> bool:
         for link, lower, upper, margin in self._stops:
             position, rate = q[link], q_t[link]
             reach = margin + 2.0 * abs(rate) * dt

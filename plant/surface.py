@@ -277,6 +277,29 @@ class Surface:
             forces.append(float(force[force > 0.0].sum()))
         return forces
 
+    def smooth_contacts(self, centres: list, reach: float) -> list:
+        """What each sphere centre [x, y, z] has within reach: None for nothing; False for more
+        than one triangle, or a closest point on an edge or a corner of the one; else that
+        triangle's unit normal and the offset from its closest point to the centre (as
+        plant/terrain.py's Profile.smooth_contacts in the vertical plane)."""
+        centres = np.asarray(centres, dtype=float)
+        which, _, offset, distance, face = self._closest(centres, reach)
+        within = distance < reach
+        index = self.near(centres[:, :2].min(axis=0) - reach, centres[:, :2].max(axis=0) + reach)
+        triangle = np.tile(index, len(centres))
+        result = []
+        for sphere in range(len(centres)):
+            mine = np.flatnonzero(within & (which == sphere))
+            if len(mine) == 0:
+                result.append(None)
+            elif len(mine) > 1 or not face[mine[0]]:
+                result.append(False)
+            else:
+                k = triangle[mine[0]]
+                normal = np.cross(self.b[k] - self.a[k], self.c[k] - self.a[k])
+                result.append((normal / np.linalg.norm(normal), offset[mine[0]]))
+        return result
+
     def distances(self, points: list, groups: int, reach: float) -> list:
         """For each of `groups` equal consecutive groups of the points [x, y, z]: the distance
         from its nearest point to the mesh, or reach if none is nearer."""

@@ -3,6 +3,7 @@ gyro with its noise and bias), and a short closed loop across a slope that rolls
 and lets it drift."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -11,6 +12,7 @@ import pytest
 from controller import Controller, load_settings
 from cosim.outcome import OutcomeMonitor
 from cosim.standalone import simulate_standalone
+from interface.relief import Band, Relief
 from interface.scenario import scenario_from_dict
 from interface.vehicle import vehicle_mass
 from plant import Plant
@@ -97,3 +99,86 @@ def test_driving_across_a_slope_rolls_the_vehicle_and_it_drifts_down():
     # down the slope (to the right), at a few mm per second: the baseline a heading hold must beat
     assert y[-1] < -0.01 and np.all(np.diff(y[100:]) < 0)
     assert abs(yaw[-1]) < math.radians(1.0)
+
+
+WHEEL_TORQUES = [f"wheel_torque_{i}" for i in range(1, 7)]
+# Open loop, as tests/test_plant.py drives the profile: all six wheels within their traction
+# (the coarse step is taken), or the rear ones spinning (it is not).
+DRIVES = {"rolling": (6.0, 6.0), "spinning": (0.0, 25.0)}
+
+
+# Gentle enough that the wheels' sideways creep stays within the coarse step's slip limit
+# (on 10 deg it does not: half the friction's proportional zone).
+COARSE_SLOPE_DEG = 4.0
+
+
+def _scripted_run(drive: str, solver: dict | None = None):
+    """On a 4 deg cross slope, the drive pushes 0.7 s towards and onto a 0.1 m step at 20 deg,
+    then the vehicle coasts for 0.2 s; the trace of x, y, z, x_front, pitch, roll, yaw and how
+    many exchange steps were coarse."""
+    scn = scenario_from_dict({"name": "coarse", "end_time": 5.0, "goal_x": 3.0, "terrain": {
+        "friction": 0.7, "cross_slope_deg": COARSE_SLOPE_DEG,
+        "obstacles": [{"type": "step", "x": 1.7, "height": 0.1, "angle_deg": 20.0}]}, "solver": solver or {}},
+        source="test")
+    plant = Plant(scn)
+    front_middle, rear = DRIVES[drive]
+    on = {**dict.fromkeys(WHEEL_TORQUES[:4], front_middle), **dict.fromkeys(WHEEL_TORQUES[4:], rear)}
+    trace = []
+    try:
+        for i in range(90):
+            plant.set_inputs(on if i < 70 else dict.fromkeys(WHEEL_TORQUES, 0.0))
+            plant.advance(0.01)
+            out = plant.outputs()
+            trace.append([out[name] for name in ("x", "y", "z", "x_front", "pitch", "roll", "yaw")])
+        return np.array(trace), plant.coarse_exchange_steps
+    finally:
+        plant.close()
+
+
+@pytest.mark.parametrize("drive", DRIVES)
+def test_the_coarse_step_on_a_3d_terrain_changes_little(drive):
+    chosen = Plant(scenario())._params["solver"]["step_size"]
+    coarse, coarse_steps = _scripted_run(drive)
+    plain, _ = _scripted_run(drive, solver={"coarse_step_factor": 1})
+    fine, _ = _scripted_run(drive, solver={"step_size": chosen / 10, "coarse_step_factor": 1})
+    assert coarse[-1, 3] > 1.7  # the front axle beyond the step's edge line
+    if drive == "spinning":
+        assert coarse_steps == 0
+    else:
+        assert coarse_steps >= 20
+    # what the coarse step adds to the chosen step's error: 0.4 mm measured
+    assert np.max(np.abs(coarse[:, :4] - plain[:, :4])) < 0.001
+    assert np.max(np.abs(coarse[:, 4:] - plain[:, 4:])) < 0.001
+    # the chosen step itself: 4.6 (spinning) and 5.8 mm (rolling, 0.57 m/s into the angled
+    # edge) off a ten times finer one, against 5 mm on the profile (tests/test_plant.py)
+    assert np.max(np.abs(coarse[:, :4] - fine[:, :4])) < 0.0075
+    assert np.max(np.abs(coarse[:, 4:] - fine[:, 4:])) < 0.01
+
+
+def test_the_mesh_path_on_an_extruded_step_drives_as_the_profile_path():
+    """The same extruded terrain as the profile (2D queries) and as its relief (the 3D mesh,
+    its queries, its coarse-step rule): an open-loop drive up a 0.1 m step agrees."""
+    scn = scenario_from_dict({"name": "same", "end_time": 5.0, "goal_x": 3.0, "terrain": {
+        "friction": 0.7, "obstacles": [{"type": "step", "x": 1.55, "height": 0.1}]}}, source="test")
+    as_mesh = dataclasses.replace(scn, relief=Relief(bands=(Band(0.0, scn.profile),), cross_slope=0.0, heightmap=None,
+                                                     x_range=(float(scn.profile[0, 0]), float(scn.profile[-1, 0]))))
+    traces = []
+    for terrain in (scn, as_mesh):
+        plant = Plant(terrain)
+        trace = []
+        try:
+            for i in range(90):
+                plant.set_inputs(dict.fromkeys(WHEEL_TORQUES, 6.0 if i < 70 else 0.0))
+                plant.advance(0.01)
+                out = plant.outputs()
+                trace.append([out[name] for name in ("x", "z", "x_front", "pitch", "range_1", "range_2", "range_3",
+                                                     *(f"fn_{i}" for i in range(1, 7)))])
+        finally:
+            plant.close()
+        traces.append(np.array(trace))
+    profile, mesh = traces
+    assert profile[-1, 2] > 1.55  # the front axle up the step
+    assert np.max(np.abs(profile[:, :4] - mesh[:, :4])) < 1e-4  # 5 um measured
+    assert np.max(np.abs(profile[:, 4:7] - mesh[:, 4:7])) < 1e-4
+    # the normal forces' sums (contact by contact they differ where a wheel meets the edge)
+    assert np.sum(profile[-20:, 7:], axis=1) == pytest.approx(np.sum(mesh[-20:, 7:], axis=1), rel=0.02)
