@@ -8,7 +8,13 @@ trajectories hold (the new tree adds y, yaw and gyro_yaw_rate); the table gives 
 difference per case, then the medians of wall and CPU time of the flat case and their ratio,
 with the load average before and after.
 
+With --cases it runs instead the 3D cases of issue 11 with the existing controller (this tree
+only, standalone): 10 m straight on a 10 deg cross slope, a 0.30 m step at 20 and at 30 deg,
+a 0.10 m bump under the left wheels only (a heightmap), all at friction 0.5, and prints outcome,
+lateral drift, final heading, largest roll and pitch.
+
     .venv/bin/python benchmarks/bench_terrain_3d.py [--repeats 5] [--baseline 244bf36]
+    .venv/bin/python benchmarks/bench_terrain_3d.py --cases
 """
 from __future__ import annotations
 
@@ -60,12 +66,52 @@ def largest_difference(baseline: Path, new: Path) -> tuple[float, int, int]:
     return worst, len(common), len(old) - len(now)
 
 
+def left_bump_heightmap(height: float = 0.10, x0: float = 2.5, length: float = 0.6, spacing: float = 0.05) -> dict:
+    """A smooth bump (sin^2 along x, flat-topped across) under the left wheels (y = +0.3 m) only."""
+    xs = np.arange(x0 - 0.5, x0 + length + 0.5 + 1e-9, spacing)
+    ys = np.arange(-0.2, 0.8 + 1e-9, spacing)
+    along = np.where((xs >= x0) & (xs <= x0 + length), np.sin(np.pi * (xs - x0) / length) ** 2, 0.0)
+    off = np.abs(ys - 0.3)
+    across = np.where(off <= 0.12, 1.0, np.where(off < 0.22, np.cos(np.pi / 2 * (off - 0.12) / 0.1) ** 2, 0.0))
+    return {"heights": np.round(height * across[:, None] * along[None, :], 5).tolist(), "spacing": spacing,
+            "origin": [float(xs[0]), float(ys[0])]}
+
+
+CASES_3D = (  # name, goal_x, end time, terrain (friction 0.5 added)
+    ("10 m on a 10 deg cross slope", 10.0, 60.0, {"cross_slope_deg": 10.0, "obstacles": []}),
+    ("0.30 m step at 20 deg", 4.5, 90.0, {"obstacles": [{"type": "step", "x": 2.5, "height": 0.30, "angle_deg": 20.0}]}),
+    ("0.30 m step at 30 deg", 4.5, 90.0, {"obstacles": [{"type": "step", "x": 2.5, "height": 0.30, "angle_deg": 30.0}]}),
+    ("0.10 m bump, left wheels", 4.5, 60.0, {"obstacles": [], "heightmap": left_bump_heightmap()}),
+)
+
+
+def run_3d_cases() -> None:
+    from cosim.run import run_scenario
+
+    print(f"load average before: {os.getloadavg()[0]:.2f}")
+    print(f"{'case':<30} {'outcome':<15} {'time':>7} {'y end':>8} {'yaw end':>8} {'max|roll|':>9} "
+          f"{'max|pitch|':>10} {'wall':>6}")
+    with tempfile.TemporaryDirectory(prefix="terrain-3d-cases-") as tmp:
+        for k, (name, goal_x, end_time, terrain) in enumerate(CASES_3D):
+            scenario = {"name": f"case{k}", "end_time": end_time, "goal_x": goal_x, "speed": 0.3,
+                        "terrain": {"friction": 0.5, **terrain}}
+            summary = run_scenario(scenario, coupling="standalone", plots=False, out_dir=Path(tmp) / f"case{k}")
+            traj = read_trajectory(Path(tmp) / f"case{k}" / "trajectory.csv")
+            print(f"{name:<30} {summary['outcome']:<15} {summary['sim_time']:>5.1f} s {traj['y'][-1]:>+6.3f} m "
+                  f"{np.degrees(traj['yaw'][-1]):>+6.2f} deg {np.degrees(summary['max_abs_roll']):>5.2f} deg "
+                  f"{np.degrees(summary['max_abs_pitch']):>6.2f} deg {summary['wall_time']:>4.1f} s", flush=True)
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=5, help="timed runs of the flat case per tree")
     parser.add_argument("--baseline", default="244bf36", help="commit of the baseline (default: 244bf36)")
     parser.add_argument("--skip-identity", action="store_true", help="time the flat case only")
+    parser.add_argument("--cases", action="store_true", help="run the 3D cases of issue 11 instead")
     args = parser.parse_args()
+    if args.cases:
+        return run_3d_cases()
 
     with tempfile.TemporaryDirectory(prefix="terrain-3d-") as tmp:
         baseline = Path(tmp) / "baseline"
