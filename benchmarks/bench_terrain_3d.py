@@ -15,6 +15,7 @@ lateral drift, final heading, largest roll and pitch.
 
     .venv/bin/python benchmarks/bench_terrain_3d.py [--repeats 5] [--baseline 244bf36]
     .venv/bin/python benchmarks/bench_terrain_3d.py --cases
+    .venv/bin/python benchmarks/bench_terrain_3d.py --table   # step height x angle, x cross slope
 """
 from __future__ import annotations
 
@@ -103,15 +104,52 @@ def run_3d_cases() -> None:
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 
+TABLE_HEIGHTS = (0.10, 0.20, 0.30, 0.40)
+TABLE_ANGLES = (0.0, 15.0, 30.0, 45.0)
+TABLE_SLOPES = (5.0, 10.0, 15.0, 20.0)
+
+
+def capability_table() -> None:
+    """Step height x edge angle, and step height x cross slope (square edges), at friction 0.5
+    with the existing controller: outcome, largest |roll| and the heading it leaves with."""
+    from cosim.run import run_scenario
+
+    def run(terrain: dict, label: str, tmp: Path) -> str:
+        scenario = {"name": "table", "end_time": 90.0, "goal_x": 4.5, "speed": 0.3,
+                    "terrain": {"friction": 0.5, **terrain}}
+        out = tmp / label
+        summary = run_scenario(scenario, coupling="standalone", plots=False, out_dir=out)
+        traj = read_trajectory(out / "trajectory.csv")
+        return (f"{summary['outcome']} {np.degrees(summary['max_abs_roll']):.1f} deg, "
+                f"yaw {np.degrees(traj['yaw'][-1]):+.1f} deg")
+
+    print(f"load average before: {os.getloadavg()[0]:.2f}")
+    with tempfile.TemporaryDirectory(prefix="terrain-3d-table-") as tmp:
+        for name, values, terrain_of in (
+                ("edge angle [deg]", TABLE_ANGLES,
+                 lambda h, a: {"obstacles": [{"type": "step", "x": 2.5, "height": h, "angle_deg": a}]}),
+                ("cross slope [deg]", TABLE_SLOPES,
+                 lambda h, a: {"cross_slope_deg": a, "obstacles": [{"type": "step", "x": 2.5, "height": h}]})):
+            print(f"\nstep height [m] x {name}: outcome, largest |roll|, final yaw")
+            for height in TABLE_HEIGHTS:
+                cells = [run(terrain_of(height, value), f"{name[:4]}-{height}-{value}", Path(tmp)) for value in values]
+                print(f"  {height:.2f} m: " + " | ".join(f"{value:g}: {cell}" for value, cell in zip(values, cells)),
+                      flush=True)
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=5, help="timed runs of the flat case per tree")
     parser.add_argument("--baseline", default="244bf36", help="commit of the baseline (default: 244bf36)")
     parser.add_argument("--skip-identity", action="store_true", help="time the flat case only")
     parser.add_argument("--cases", action="store_true", help="run the 3D cases of issue 11 instead")
+    parser.add_argument("--table", action="store_true", help="the capability table in 3D instead")
     args = parser.parse_args()
     if args.cases:
         return run_3d_cases()
+    if args.table:
+        return capability_table()
 
     with tempfile.TemporaryDirectory(prefix="terrain-3d-") as tmp:
         baseline = Path(tmp) / "baseline"

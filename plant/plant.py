@@ -279,9 +279,8 @@ class Plant:
 
     def _measure_on_surface(self, q: list, q_t: list, axles: list, rotations: list, axles_ahead: list,
                             rotations_ahead: list, eps: float) -> list:
-        """On a 3D terrain: the wheels' normal forces, and what the body-contact gate needs,
-        against the mesh. The coarse integrator step is not taken there (its test of a wheel
-        rolling on one smooth segment is the profile's, in the vertical plane)."""
+        """On a 3D terrain: the wheels' normal forces, what the body-contact gate needs and
+        whether the next step may be coarse, against the mesh."""
         wheels = self._kinematics.wheel_centres_3d(axles, rotations)
         wheel_velocities = [[(ahead - now) / eps for now, ahead in zip(centre, centre_ahead)] for centre, centre_ahead
                             in zip(wheels, self._kinematics.wheel_centres_3d(axles_ahead, rotations_ahead))]
@@ -375,6 +374,7 @@ class Plant:
         return self._joints_clear_of_stops(q, q_t, dt)
 
     def _joints_clear_of_stops(self, q: list, q_t: list, dt: float) -> bool:
+        """No joint moving faster than STOP_RATE within its margin (plus twice its travel in dt) of a stop."""
         for link, lower, upper, margin in self._stops:
             position, rate = q[link], q_t[link]
             reach = margin + 2.0 * abs(rate) * dt
