@@ -42,8 +42,9 @@ def test_ray_casts_hit_a_cross_slope_where_the_plane_is(angle_deg):
         direction = unit(rng.uniform(-1, 1), rng.uniform(-1, 1), -rng.uniform(0.3, 1))
         # origin + t d on z = y tan A
         expected = (origin[2] - origin[1] * slope) / (direction[1] * slope - direction[2])
-        if abs(origin[1] + min(expected, RANGE_MAX) * direction[1]) > relief.half_width:
-            continue  # beyond the terrain's side
+        reached = origin + min(expected, RANGE_MAX) * direction
+        if abs(reached[1]) > relief.half_width or not relief.x_range[0] < reached[0] < relief.x_range[1]:
+            continue  # beyond the terrain's side or end
         got = surface.ray_cast(origin, direction, RANGE_MAX)
         assert got == pytest.approx(min(expected, RANGE_MAX), abs=1e-12)
 
