@@ -290,8 +290,9 @@ class Plant:
         centres = [[axle[k] + along * rotation[k][0] for k in range(3)] for axle, rotation in zip(axles, rotations)
                    for along in spheres]
         # nearer than the bound: exact; else the bound (a lower one), as on the profile
-        clearances = [distance - radius for distance in
-                      self._surface.distances(centres, len(axles), radius + BODY_CLEARANCE_BOUND)]
+        distances = self._surface.distances(centres, radius + BODY_CLEARANCE_BOUND)
+        count = len(spheres)
+        clearances = [min(distances[i:i + count]) - radius for i in range(0, len(distances), count)]
         step_sq = 0.0
         for axle, rotation, axle_ahead, rotation_ahead in zip(axles, rotations, axles_ahead, rotations_ahead):
             for along in (spheres[0], spheres[-1]):  # an end sphere is a module's fastest

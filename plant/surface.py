@@ -232,10 +232,6 @@ class Surface:
         hit = ok & (u >= 0.0) & (v >= 0.0) & (u + v <= 1.0) & (t >= 0.0) & (t < max_range)
         return np.where(hit, t, max_range).reshape(rays, count).min(axis=1).tolist()
 
-    def ray_cast(self, origin, direction, max_range: float) -> float:
-        """ray_casts for one ray."""
-        return self.ray_casts([origin], [direction], max_range)[0]
-
     def _closest(self, centres: np.ndarray, reach: float) -> tuple[np.ndarray, ...]:
         """For every centre and every triangle within reach of any centre (flattened, centre
         by centre): which centre, the closest point, its distance and whether it lies inside
@@ -300,15 +296,10 @@ class Surface:
                 result.append((normal / np.linalg.norm(normal), offset[mine[0]]))
         return result
 
-    def distances(self, points: list, groups: int, reach: float) -> list:
-        """For each of `groups` equal consecutive groups of the points [x, y, z]: the distance
-        from its nearest point to the mesh, or reach if none is nearer."""
+    def distances(self, points: list, reach: float) -> list:
+        """The distance from each point [x, y, z] to the mesh, or reach where that is nearer."""
         points = np.asarray(points, dtype=float)
         which, _, _, distance, _ = self._closest(points, reach)
         per_point = np.full(len(points), reach)
         np.minimum.at(per_point, which, np.minimum(distance, reach))
-        return per_point.reshape(groups, -1).min(axis=1).tolist()
-
-    def distance(self, points: list, reach: float) -> float:
-        """distances for one group."""
-        return self.distances(points, 1, reach)[0]
+        return per_point.tolist()

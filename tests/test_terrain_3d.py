@@ -25,6 +25,10 @@ def surface_of(relief: Relief) -> Surface:
     return Surface(*mesh_from_relief(relief))
 
 
+def cast(surface: Surface, origin, direction) -> float:
+    return surface.ray_casts([origin], [direction], RANGE_MAX)[0]
+
+
 def unit(*components) -> np.ndarray:
     vector = np.array(components, dtype=float)
     return vector / np.linalg.norm(vector)
@@ -45,7 +49,7 @@ def test_ray_casts_hit_a_cross_slope_where_the_plane_is(angle_deg):
         reached = origin + min(expected, RANGE_MAX) * direction
         if abs(reached[1]) > relief.half_width or not relief.x_range[0] < reached[0] < relief.x_range[1]:
             continue  # beyond the terrain's side or end
-        got = surface.ray_cast(origin, direction, RANGE_MAX)
+        got = cast(surface, origin, direction)
         assert got == pytest.approx(min(expected, RANGE_MAX), abs=1e-12)
 
 
@@ -59,17 +63,17 @@ def test_ray_casts_hit_an_angled_step_on_its_wall_and_its_top(angle_deg):
         wall_x = x_edge - y * tan  # > 0: the left end of the edge is nearer
         # a level beam towards +x, below the top: the wall
         origin = np.array([1.0, y, 0.15])
-        assert surface.ray_cast(origin, unit(1, 0, 0), RANGE_MAX) == pytest.approx(wall_x - 1.0, abs=1e-12)
+        assert cast(surface, origin, unit(1, 0, 0)) == pytest.approx(wall_x - 1.0, abs=1e-12)
         # a beam at 30 deg down, turned 20 deg to the left: the wall, where its line crosses the beam's
         direction = unit(math.cos(math.radians(20)), math.sin(math.radians(20)), -math.tan(math.radians(30)))
         origin = np.array([wall_x - 0.5, y, 0.25])
         # origin + t d on x + y tan B = x_edge
         t_wall = (x_edge - origin[0] - origin[1] * tan) / (direction[0] + direction[1] * tan)
         t_floor = origin[2] / -direction[2]
-        assert surface.ray_cast(origin, direction, RANGE_MAX) == pytest.approx(min(t_wall, t_floor), abs=1e-12)
+        assert cast(surface, origin, direction) == pytest.approx(min(t_wall, t_floor), abs=1e-12)
         # straight down onto the top, just past the edge
         origin = np.array([wall_x + 0.01, y, 1.0])
-        assert surface.ray_cast(origin, unit(0, 0, -1), RANGE_MAX) == pytest.approx(1.0 - height, abs=1e-12)
+        assert cast(surface, origin, unit(0, 0, -1)) == pytest.approx(1.0 - height, abs=1e-12)
 
 
 def test_an_angled_ditch_and_a_ramp_with_a_cross_slope_are_the_height_field_exactly():
@@ -81,7 +85,7 @@ def test_an_angled_ditch_and_a_ramp_with_a_cross_slope_are_the_height_field_exac
     xs, ys = rng.uniform(-3.5, 9.5, 400), rng.uniform(-1.9, 1.9, 400)
     for x, y in zip(xs, ys):
         z = float(relief.height(x, y))
-        assert 1.0 + z - surface.ray_cast([x, y, 1.0 + z], [0, 0, -1], RANGE_MAX) == pytest.approx(z, abs=1e-12)
+        assert 1.0 + z - cast(surface, [x, y, 1.0 + z], [0, 0, -1]) == pytest.approx(z, abs=1e-12)
     # the walls are vertical: a point just above the ditch's floor, beside its near wall
     points, triangles = mesh_from_relief(relief)
     a, b, c = (points[triangles[:, k]] for k in range(3))
@@ -106,17 +110,17 @@ def test_a_heightmap_adds_its_triangles_inside_the_map_and_nothing_outside():
             x, y = 2.0 + 0.1 * i, -0.4 + 0.1 * j
             border = i in (0, 12) or j in (0, 8)
             expected = (max(heights[j, i], 0.0) if border else heights[j, i]) + y * relief.cross_slope
-            assert 2.0 - surface.ray_cast([x, y, 2.0], [0, 0, -1], RANGE_MAX) == pytest.approx(expected, abs=1e-12)
+            assert 2.0 - cast(surface, [x, y, 2.0], [0, 0, -1]) == pytest.approx(expected, abs=1e-12)
     x, y = 2.0 + 0.1 * (4 + 0.7), -0.4 + 0.1 * (2 + 0.2)  # below the diagonal of cell (4, 2)
     z00, z10, z11 = heights[2, 4], heights[2, 5], heights[3, 5]
     expected = z00 + 0.7 * (z10 - z00) + 0.2 * (z11 - z10) + y * relief.cross_slope
-    assert 2.0 - surface.ray_cast([x, y, 2.0], [0, 0, -1], RANGE_MAX) == pytest.approx(expected, abs=1e-12)
+    assert 2.0 - cast(surface, [x, y, 2.0], [0, 0, -1]) == pytest.approx(expected, abs=1e-12)
     # where the map's border stands above the ground around it, a wall closes the gap
     j = next(j for j in range(8) if min(heights[j, 0], heights[j + 1, 0]) > 0.005)
     y = -0.4 + 0.1 * (j + 0.5)
-    assert surface.ray_cast([1.5, y, y * relief.cross_slope + 0.004], [1, 0, 0], RANGE_MAX) == pytest.approx(0.5)
+    assert cast(surface, [1.5, y, y * relief.cross_slope + 0.004], [1, 0, 0]) == pytest.approx(0.5)
     for x, y in [(1.5, 0.0), (3.5, 0.3), (2.5, 1.0), (2.5, -1.0)]:
-        assert 2.0 - surface.ray_cast([x, y, 2.0], [0, 0, -1], RANGE_MAX) == pytest.approx(y * relief.cross_slope,
+        assert 2.0 - cast(surface, [x, y, 2.0], [0, 0, -1]) == pytest.approx(y * relief.cross_slope,
                                                                                               abs=1e-12)
 
 
@@ -132,7 +136,7 @@ def test_the_mesh_of_an_extruded_profile_answers_as_the_profile():
         x, z, y = rng.uniform(-1, 8), rng.uniform(0.3, 1.2), rng.uniform(-1.5, 1.5)
         angle = rng.uniform(-math.pi, 0.0)
         dx, dz = math.cos(angle), math.sin(angle)
-        assert surface.ray_cast([x, y, z], [dx, 0.0, dz], RANGE_MAX) == pytest.approx(
+        assert cast(surface, [x, y, z], [dx, 0.0, dz]) == pytest.approx(
             flat.ray_cast(x, z, dx, dz, RANGE_MAX), abs=1e-12)
     # a wheel sunk 1 mm into level ground, moving down at 1 cm/s
     radius, stiffness, damping = 0.2, 1e5, 4e3
@@ -144,4 +148,5 @@ def test_the_mesh_of_an_extruded_profile_answers_as_the_profile():
     corner = [2.0 - 0.1, 0.0, 0.25 + 0.1]
     depth = radius - math.hypot(0.1, 0.1)
     assert surface.normal_forces([corner], [[0, 0, 0]], radius, stiffness, 0.0) == pytest.approx([stiffness * depth])
-    assert surface.distance([[0.0, 0.0, 1.0], [2.2, 0.0, 0.4]], reach=0.5) == pytest.approx(0.15)
+    assert surface.distances([[0.0, 0.0, 1.0], [2.2, 0.0, 0.4], [1.9, 0.0, 0.3]], reach=0.5) == pytest.approx(
+        [0.5, 0.15, math.hypot(0.1, 0.05)])
