@@ -182,3 +182,25 @@ def test_the_mesh_path_on_an_extruded_step_drives_as_the_profile_path():
     assert np.max(np.abs(profile[:, 4:7] - mesh[:, 4:7])) < 1e-4
     # the normal forces' sums (contact by contact they differ where a wheel meets the edge)
     assert np.sum(profile[-20:, 7:], axis=1) == pytest.approx(np.sum(mesh[-20:, 7:], axis=1), rel=0.02)
+
+
+def test_a_step_at_30_deg_is_climbed_and_its_angle_shows_in_roll_and_heading():
+    """The existing controller (no heading hold yet) over a 0.1 m step whose left end is nearer:
+    the left wheels meet it first, the frame rolls and the vehicle leaves it turned left."""
+    scn = scenario_from_dict({"name": "angled", "end_time": 40.0, "goal_x": 2.6, "terrain": {
+        "friction": 0.5, "obstacles": [{"type": "step", "x": 2.0, "height": 0.1, "angle_deg": 30.0}]}},
+        source="test")
+    settings = load_settings(scn.params, scn.speed)
+    monitor = OutcomeMonitor(goal_x=scn.goal_x, end_time=scn.end_time)
+    last = {}
+
+    def on_row(t, row):
+        last.update(row)
+        monitor.update(t, row)
+
+    simulate_standalone(scn, Controller(settings), settings.period, on_row,
+                        should_stop=lambda: monitor.outcome is not None)
+    assert monitor.outcome == "completed"
+    assert "step_climb" in monitor.modes_visited
+    assert math.radians(0.02) < monitor.max_abs_roll < math.radians(5)  # on the extruded step: below 1e-4 rad
+    assert last["yaw"] > math.radians(1.0) and last["y"] > 0.0  # turned towards the nearer (left) end
