@@ -6,7 +6,8 @@ directory (removed at the end) and run with PYTHONPATH pointing at it; every run
 source tree it imported. Runs alternate (baseline, new, baseline, new, ...) so that the
 machine's load falls on both alike; the table gives medians of the wall and CPU time of
 run_scenario(..., coupling="standalone", plots=False) alone (no interpreter start), their
-ratio, and the load average before and after.
+ratio, the simulated time of each and the ratio of the real-time factors, and the load average
+before and after.
 
     .venv/bin/python benchmarks/bench_plant_speed.py [--repeats 3] [--baseline 04e1e17]
 """
@@ -70,11 +71,11 @@ def main() -> None:
         subprocess.run(["tar", "-x", "-C", str(baseline)], input=archive, check=True)
         load_before = os.getloadavg()
         rows = []
-        for name, scenario, end_time in CASES:
+        for case, (name, scenario, end_time) in enumerate(CASES):
             runs = {"baseline": [], "new": []}
             for repeat in range(args.repeats):
                 for label, tree in (("baseline", baseline), ("new", NEW_TREE)):
-                    result = run_once(tree, scenario, end_time, Path(tmp) / f"{label}-{repeat}")
+                    result = run_once(tree, scenario, end_time, Path(tmp) / f"{label}-{case}-{repeat}")
                     runs[label].append(result)
                     print(f"  {name}: {label} {result['wall']:.2f} s wall, {result['cpu']:.2f} s CPU, "
                           f"{result['outcome']} at {result['sim_time']:.2f} s, x {result['final_x']:.4f} "
@@ -83,13 +84,18 @@ def main() -> None:
         load_after = os.getloadavg()
 
     print(f"\nbaseline {args.baseline} against {NEW_TREE}; medians of {args.repeats} alternating runs each")
+    # the two trees' controllers may end a course at different times (an earlier emergency stop):
+    # the real-time factor (simulated s per wall s) compares the plant's speed where they differ
     print(f"{'case':<26} {'baseline wall':>13} {'new wall':>9} {'ratio':>6} {'baseline CPU':>13} {'new CPU':>8} "
-          f"{'ratio':>6}")
+          f"{'ratio':>6} {'simulated (baseline, new)':>26} {'RTF ratio':>9}")
     for name, runs in rows:
         wall = {label: statistics.median(r["wall"] for r in results) for label, results in runs.items()}
         cpu = {label: statistics.median(r["cpu"] for r in results) for label, results in runs.items()}
+        simulated = {label: statistics.median(r["sim_time"] for r in results) for label, results in runs.items()}
+        rtf_ratio = (simulated["new"] / wall["new"]) / (simulated["baseline"] / wall["baseline"])
         print(f"{name:<26} {wall['baseline']:>11.2f} s {wall['new']:>7.2f} s {wall['baseline'] / wall['new']:>6.2f} "
-              f"{cpu['baseline']:>11.2f} s {cpu['new']:>6.2f} s {cpu['baseline'] / cpu['new']:>6.2f}")
+              f"{cpu['baseline']:>11.2f} s {cpu['new']:>6.2f} s {cpu['baseline'] / cpu['new']:>6.2f} "
+              f"{simulated['baseline']:>14.2f} s, {simulated['new']:>6.2f} s {rtf_ratio:>9.2f}")
     print("load average (1, 5, 15 min): before " + ", ".join(f"{x:.2f}" for x in load_before)
           + "; after " + ", ".join(f"{x:.2f}" for x in load_after))
 

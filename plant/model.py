@@ -151,25 +151,26 @@ def build(mbs: exu.MainSystem, params: dict, profile: np.ndarray, friction: floa
                  body_markers=body_markers, terrain=terrain)
 
 
-def set_body_contact(model: Model, modules: tuple[bool, ...]) -> None:
-    """Fill the two body contact sets with the terrain and the body spheres of the modules
-    flagged (order of MODULES), or empty them when none is. Exudyn's contact search after every
-    Newton iteration visits each sphere of a set even while the set is switched off (isActive),
-    so idle body contact is an empty set: that search then costs a third as much. The caller
-    assembles the system again."""
+def set_body_contact(model: Model, spheres: tuple[bool, ...]) -> None:
+    """Fill the two body contact sets with the terrain and the body spheres flagged (order of
+    body_markers: module by module, along each), or empty them when none is. Exudyn's contact
+    search after every Newton iteration visits each sphere of a set even while the set is
+    switched off (isActive), and each sphere costs a pass over the whole kinematic tree per
+    right-hand side: idle body contact is an empty set, and a sphere far from the terrain is
+    left out. The caller assembles the system again."""
     contacts = model.contacts[1:]
     for contact in contacts:
         _empty_contact(contact, model.terrain)
-    if not any(modules):
+    if not any(spheres):
         return
     for contact in contacts:
         _fill_terrain_contact(contact, **model.terrain)
     solver = model.terrain["solver"]
-    for index, marker in enumerate(model.body_markers):
-        module, along = divmod(index, BODY_SPHERES)
-        if modules[module]:  # neighbours along a module alternate between the sets
-            contacts[along % 2].AddSphereWithMarker(marker, model.body_radius, solver["contact_stiffness"],
-                                                    solver["contact_damping"], 0)
+    for index, (marker, wanted) in enumerate(zip(model.body_markers, spheres)):
+        if wanted:  # neighbours along a module alternate between the sets
+            contacts[index % BODY_SPHERES % 2].AddSphereWithMarker(marker, model.body_radius,
+                                                                   solver["contact_stiffness"],
+                                                                   solver["contact_damping"], 0)
 
 
 def _empty_contact(contact: exu.GeneralContact, terrain: dict) -> None:

@@ -21,8 +21,8 @@ DIVERGED = 1e4
 DIVERGED_SPEED = 20.0
 # Relative tolerance for dt being a whole number of integrator steps.
 STEP_TOLERANCE = 1e-9
-# A module's body contact is computed only while one of its body spheres is closer to the
-# terrain than this plus twice the distance the fastest sphere moves in an exchange step [m].
+# A body sphere's contact is computed only while it is closer to the terrain than this plus
+# twice the distance the fastest sphere moves in an exchange step [m].
 BODY_CONTACT_MARGIN = 0.03
 # A module's clearance is found exactly only where a cheap lower bound (its lowest body sphere
 # above the highest terrain within this window [m] along x) is under BODY_CLEARANCE_BOUND [m],
@@ -149,7 +149,7 @@ class Plant:
         self._solver = None
         self._implicit = solver["integrator"] == "GeneralizedAlpha"
         self.rescued_steps = 0  # exchange steps the explicit rescue integrated
-        self._body_contact_modules = (False,) * len(m.MODULES)  # whose body spheres are in contact sets
+        self._body_contact_spheres = (False,) * len(self._model.body_markers)  # which are in contact sets
         self._commands = np.zeros(len(COMMAND_NAMES))
         self._previous_commands = self._commands.tolist()
         self._command_jumps = (COMMAND_JUMP * self._model.drive_limits).tolist()
@@ -205,16 +205,16 @@ class Plant:
     @property
     def body_contact_on(self) -> bool:
         """Whether any module's body spheres are in the contact computation."""
-        return any(self._body_contact_modules)
+        return any(self._body_contact_spheres)
 
     def _gate_body_contact(self, dt: float) -> None:
         """Body spheres cost a tree-marker update each per right-hand side and per contact
-        search: a module's body spheres are in the contact sets only while one of them is near
-        the terrain (as last measured). When that changes, the system is assembled again and
-        the implicit solver restarts from the current state, as after a rescue."""
+        search: a body sphere is in the contact sets only while it is near the terrain (as last
+        measured). When that changes, the system is assembled again and the implicit solver
+        restarts from the current state, as after a rescue."""
         reach = BODY_CONTACT_MARGIN + 2 * self._body_speed * dt
-        near = tuple(bool(clearance < reach) for clearance in self._body_clearances)
-        if near == self._body_contact_modules:
+        near = tuple(clearance < reach for clearance in self._body_clearances)
+        if near == self._body_contact_spheres:
             return
         state = self._mbs.systemData.GetSystemState()
         if self._solver is not None:
@@ -224,13 +224,14 @@ class Plant:
         self._mbs.Assemble()  # resets the state to the initial one: put the current one back
         for configuration in (exu.ConfigurationType.Initial, exu.ConfigurationType.Current):
             self._mbs.systemData.SetSystemState(state, configuration)
-        self._body_contact_modules = near
+        self._body_contact_spheres = near
 
     def _body_clearances_and_speed(self, axles: list, rotations: list, axles_ahead: list, rotations_ahead: list,
                                    eps: float) -> tuple[list, float]:
-        """Each module's clearance (its body spheres' nearest distance to the terrain, less
-        their radius; a lower bound where that is at least BODY_CLEARANCE_BOUND) and the speed
-        of the fastest body sphere, from the frames now and eps along the velocity."""
+        """Each body sphere's clearance (its distance to the terrain less its radius; a lower
+        bound for all of a module's spheres where that is at least BODY_CLEARANCE_BOUND), module
+        by module, and the speed of the fastest body sphere, from the frames now and eps along
+        the velocity."""
         spheres, radius = self._body_spheres, self._model.body_radius
         clearances, step_sq = [], 0.0
         for (x, _, z), rotation, (x_ahead, _, z_ahead), rotation_ahead in zip(axles, rotations, axles_ahead,
@@ -242,8 +243,11 @@ class Plant:
             lowest = z - reach_z - self._profile.max_height(x - reach_x - BODY_CLEARANCE_WINDOW,
                                                              x + reach_x + BODY_CLEARANCE_WINDOW)
             bound = min(BODY_CLEARANCE_WINDOW, lowest) - radius
-            clearances.append(bound if bound >= BODY_CLEARANCE_BOUND else self._profile.distance(
-                [(x + along * axis_x, z + along * axis_z) for along in spheres]) - radius)
+            if bound >= BODY_CLEARANCE_BOUND:
+                clearances += [bound] * len(spheres)
+            else:
+                clearances += [self._profile.distance([(x + along * axis_x, z + along * axis_z)]) - radius
+                               for along in spheres]
             # a module's point velocities are affine along its axis: an end sphere is its fastest
             for along in (spheres[0], spheres[-1]):
                 step_x = (x_ahead + along * rotation_ahead[0][0]) - (x + along * axis_x)
