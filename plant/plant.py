@@ -148,6 +148,9 @@ class Plant:
         self._settings = self._simulation_settings()
         self._solver = None
         self._implicit = solver["integrator"] == "GeneralizedAlpha"
+        # the implicit solver's last Newton Jacobian, its step size, and whether the exchange step
+        # under way may take it instead of a new one (see _newton_jacobian)
+        self._jacobian, self._jacobian_step, self._jacobian_reusable = None, None, False
         self.rescued_steps = 0  # exchange steps the explicit rescue integrated
         self._body_contact_spheres = (False,) * len(self._model.body_markers)  # which are in contact sets
         self._commands = np.zeros(len(COMMAND_NAMES))
@@ -195,6 +198,7 @@ class Plant:
             self._solver.newton.relativeTolerance = self._solver_params[
                 "coarse_newton_relative_tolerance" if coarse else "newton_relative_tolerance"]
         self.coarse_exchange_steps += coarse
+        self._jacobian_reusable = True
         if not self._solve(self._solver, self._settings, start_time, end_time):
             if not self._implicit:
                 raise PlantError(f"solver diverged between t = {start_time:.4f} s and {end_time:.4f} s")
@@ -377,6 +381,31 @@ class Plant:
             contact.UpdateContacts(self._mbs)
         if not self._solver.InitializeSolver(self._mbs, self._settings):
             raise PlantError(f"the solver could not be initialised at t = {start_time:.4f} s")
+        if self._implicit:
+            self._jacobian, self._jacobian_step = None, None
+            self._solver.SetUserFunctionComputeNewtonJacobian(self._mbs, self._newton_jacobian)
+
+    def _newton_jacobian(self, solver, mbs: exu.MainSystem, settings: exu.SimulationSettings) -> None:
+        """The Newton Jacobian of the generalized-alpha step, as Exudyn forms it (its
+        CSolverImplicitSecondOrderTimeInt::ComputeNewtonJacobian, scaled by beta h^2; the model has
+        no constraints and no first-order coordinates), except that the first one an exchange step
+        asks for is the last one computed if the step size is the same: SolveSteps asks for a new
+        one at its start, so every exchange step paid a full Jacobian (31 passes of the tree's
+        equations of motion by finite differences, more than half of a coarse step's cost); the
+        modified Newton iteration asks again where the old one does not converge fast enough."""
+        step = solver.it.currentStepSize
+        if self._jacobian_reusable and step == self._jacobian_step:
+            self._jacobian_reusable = False
+            solver.SetSystemJacobian(self._jacobian)
+            return
+        self._jacobian_reusable = False
+        scale = solver.newmarkBeta * step * step
+        velocity_factor = solver.newmarkGamma / (step * solver.newmarkBeta)
+        solver.ComputeJacobianODE2RHS(mbs, -scale, -velocity_factor * scale, -scale, 0)
+        # the mass matrix as Exudyn's own Jacobian takes it: the one of the last residual
+        jacobian = solver.GetSystemJacobian() + (1.0 - solver.alphaM) / (1.0 - solver.alphaF) * solver.GetSystemMassMatrix()
+        solver.SetSystemJacobian(jacobian)
+        self._jacobian, self._jacobian_step = jacobian, step
 
     def _apply_commands(self) -> None:
         forces = np.zeros(m.N_LINKS)
