@@ -38,6 +38,7 @@ _RANGES: dict[str, tuple[float | None, float | None]] = {
     "solver.spectral_radius": (0.0, 1.0),
     "solver.contact_stiffness": (1e3, 1e9),
     "solver.friction_proportional_zone": (1e-5, 1.0),
+    "solver.friction_holding_zone": (1e-5, 1.0),
     "solver.newton_relative_tolerance": (1e-12, 1e-2),
     "solver.coarse_newton_relative_tolerance": (1e-12, 1e-1),
     "solver.rescue_step_size": (1e-6, 1e-3),

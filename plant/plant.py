@@ -44,6 +44,14 @@ COMMAND_JUMP = 0.02
 # travel in a coarse step, of a stop.
 STOP_RATE = 0.01
 STOP_MARGIN = {"linear": 0.005, "angular": 0.02}
+# The wheels' friction zone is [solver].friction_holding_zone while the vehicle stands still: from
+# when every wheel's centre and rim (relative to its module) are slower than HOLD_ENTER_SPEED
+# [m/s] until one is faster than HOLD_LEAVE_SPEED. Regularised friction lets a held wheel creep
+# at zone * tan(slope) / mu: 1.2 cm/s at 10 deg, friction 0.3 and the rolling zone of 0.02 m/s,
+# above the standing-still speed, so a standing vehicle enters the holding zone on any slope it
+# can stand on at friction 0.3 (up to 15 deg: 1.8 cm/s).
+HOLD_ENTER_SPEED = 0.025
+HOLD_LEAVE_SPEED = 0.05
 OUTPUT_NAMES = SENSOR_NAMES + GROUND_TRUTH_NAMES  # the order _measure computes them in
 assert len(OUTPUT_NAMES) == len(PLANT_OUTPUTS)
 WHEEL_SPEEDS = operator.itemgetter(*m.WHEELS)  # from the coordinate velocities
@@ -158,6 +166,7 @@ class Plant:
         self._command_jumps = (COMMAND_JUMP * self._model.drive_limits).tolist()
         self._steps_done = 0
         self._closed = False
+        self._holding = False  # whether the wheels' friction has the holding zone (see HOLD_ENTER_SPEED)
         self._outputs = self._delay_sensors(self._measure())
 
     # -- the step interface -------------------------------------------------------------
@@ -184,6 +193,7 @@ class Plant:
                               f"{self._step!r} s")
         self._apply_commands()
         self._gate_body_contact(dt)
+        self._model.contacts[0].frictionProportionalZone = self._friction_zone()
         start_time, end_time = self.time, (self._steps_done + steps) * self._step
         if self._solver is None:
             self._start_solver(start_time, end_time)
@@ -259,6 +269,11 @@ class Plant:
                 step_sq = max(step_sq, step_x * step_x + step_z * step_z)
         return clearances, math.sqrt(step_sq) / eps
 
+    def _friction_zone(self) -> float:
+        """The wheels' regularised friction zone for the next exchange step: the holding one
+        while the vehicle stands still (HOLD_ENTER_SPEED), the rolling one otherwise."""
+        return self._solver_params["friction_holding_zone" if self._holding else "friction_proportional_zone"]
+
     def _commands_steady(self, commands: list) -> bool:
         """No drive command jumped since the last exchange step, and no wheel asks for more
         than a fraction of the traction its normal force gives."""
@@ -276,7 +291,7 @@ class Plant:
         radius, dt = self._vehicle["wheel_radius"], self._coarse_step
         speed = max(math.hypot(vx, vz) for vx, vz in wheel_velocities)  # the fastest wheel's
         reach = radius + COARSE_MARGIN + 2.0 * speed * dt
-        slip_limit = SLIP_FRACTION * self._solver_params["friction_proportional_zone"]
+        slip_limit = SLIP_FRACTION * self._friction_zone()
         pitch_rate = q_t[4]
         for index, (contact, (vx, vz)) in enumerate(zip(self._profile.smooth_contacts(wheels, reach),
                                                           wheel_velocities)):
@@ -468,6 +483,10 @@ class Plant:
         self._wheel_loads = self._profile.normal_forces(wheels, wheel_velocities, self._vehicle["wheel_radius"],
                                                         self._model.contact_stiffness, self._model.contact_damping)
         values += self._wheel_loads
+        wheel_radius = self._vehicle["wheel_radius"]
+        fastest = max(max(math.hypot(vx, vz) for vx, vz in wheel_velocities),
+                      max(abs(rate) for rate in WHEEL_SPEEDS(q_t)) * wheel_radius)
+        self._holding = fastest < (HOLD_LEAVE_SPEED if self._holding else HOLD_ENTER_SPEED)
 
         self._body_clearances, self._body_speed = self._body_clearances_and_speed(
             axles, rotations, axles_ahead, rotations_ahead, eps)

@@ -100,23 +100,30 @@ def _downhill(a, b):
 def test_held_wheels_stay_on_10_deg_and_slide_on_20_deg_at_friction_0_3():
     friction, g = 0.3, 9.81
     standing = _slope_plant(10.0, friction)
-    zone = standing._params["solver"]["friction_proportional_zone"]
+    solver, vehicle = standing._params["solver"], standing._params["vehicle"]
     start = standing.outputs()
     run(standing, 1.0)
-    middle = standing.outputs()
-    run(standing, 1.0)
+    settled = standing.outputs()
+    run(standing, 10.0)
     end = standing.outputs()
     standing.close()
-    # regularised Coulomb friction creeps at zone * tan(a) / mu at most, and does not speed up
-    creep_limit = zone * math.tan(math.radians(10.0)) / friction
+    # issue 10: a stop holds, less than 5 cm in 10 s on 10 deg at friction 0.3 (with the rolling
+    # friction zone it crept 11.8 cm: zone * tan(a) / mu, 1.2 cm/s)
+    assert 0.0 <= _downhill(settled, end) < 0.05
+    # standing still, the wheels' friction has the holding zone: regularised Coulomb friction
+    # creeps at zone * tan(a) / mu at most, plus what the held wheels turn through the finite
+    # holding damping under their share of the downhill force, and does not speed up
+    angle = math.radians(10.0)
+    downhill_torque = vehicle_mass(vehicle) * g * math.sin(angle) * vehicle["wheel_radius"] / 6
+    wheel_creep = downhill_torque / vehicle["wheel_damping"] * vehicle["wheel_radius"]
+    creep_limit = solver["friction_holding_zone"] * math.tan(angle) / friction + wheel_creep
+    assert _downhill(settled, end) < creep_limit * 10.0 * 1.02
+    assert _downhill(settled, end) / 10.0 <= _downhill(start, settled) / 1.0 + 1e-4
     # facing uphill: nose up, as the inclinometers and the ground truth say
     for pitch in (end["pitch"], end["incl_front_pitch"], end["incl_rear_pitch"]):
-        assert pitch == pytest.approx(math.radians(10.0), abs=2e-3)
-    weight = vehicle_mass(standing._params["vehicle"]) * g
-    assert sum(end[n] for n in NORMAL_FORCES) == pytest.approx(weight * math.cos(math.radians(10.0)), rel=0.01)
-    # (2 %: the held wheels themselves creep through the finite holding damping)
-    assert 0.0 <= _downhill(middle, end) < creep_limit * 1.02
-    assert _downhill(middle, end) <= _downhill(start, middle) + 1e-4
+        assert pitch == pytest.approx(angle, abs=2e-3)
+    weight = vehicle_mass(vehicle) * g
+    assert sum(end[n] for n in NORMAL_FORCES) == pytest.approx(weight * math.cos(angle), rel=0.01)
 
     sliding = _slope_plant(20.0, friction)
     run(sliding, 0.5)
