@@ -275,14 +275,16 @@ class Plant:
         return self._solver_params["friction_holding_zone" if self._holding else "friction_proportional_zone"]
 
     def _commands_steady(self, commands: list) -> bool:
-        """No drive command jumped since the last exchange step, and no wheel asks for more
-        than a fraction of the traction its normal force gives."""
+        """No drive command jumped since the last exchange step, and no wheel on the ground
+        asks for more than a fraction of the traction its normal force gives (a wheel clear of
+        the terrain, as _is_quiet found it, only spins)."""
         for value, previous, jump in zip(commands, self._previous_commands, self._command_jumps):
             if abs(value - previous) > jump:
                 return False
         traction = TRACTION_FRACTION * self._model.terrain["friction"] * self._vehicle["wheel_radius"]
         # the wheel torques lead the commands
-        return all(abs(torque) <= traction * load for torque, load in zip(commands, self._wheel_loads))
+        return all(clear or abs(torque) <= traction * load
+                   for torque, load, clear in zip(commands, self._wheel_loads, self._wheels_clear))
 
     def _is_quiet(self, q: list, q_t: list, wheels: list, wheel_velocities: list) -> bool:
         """Whether the state lets the next exchange step be integrated at the coarse step
@@ -293,8 +295,9 @@ class Plant:
         reach = radius + COARSE_MARGIN + 2.0 * speed * dt
         slip_limit = SLIP_FRACTION * self._friction_zone()
         pitch_rate = q_t[4]
-        for index, (contact, (vx, vz)) in enumerate(zip(self._profile.smooth_contacts(wheels, reach),
-                                                          wheel_velocities)):
+        contacts = self._profile.smooth_contacts(wheels, reach)
+        self._wheels_clear = [contact is None for contact in contacts]
+        for index, (contact, (vx, vz)) in enumerate(zip(contacts, wheel_velocities)):
             if contact is False:
                 return False
             if contact is None:
