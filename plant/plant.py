@@ -44,6 +44,9 @@ COMMAND_JUMP = 0.02
 # travel in a coarse step, of a stop.
 STOP_RATE = 0.01
 STOP_MARGIN = {"linear": 0.005, "angular": 0.02}
+# Where all of that holds but for a wheel near an edge or a corner (rolling over it or onto it),
+# the integrator steps half the coarse step at once (at a coarse_step_factor of at least 4): over
+# the descent and the ditch of tests/test_plant.py as close to the 10x finer step as 2.5 ms.
 # The wheels' friction zone is [solver].friction_holding_zone while the vehicle stands still: from
 # when every wheel's centre and rim (relative to its module) are slower than HOLD_ENTER_SPEED
 # [m/s] until one is faster than HOLD_LEAVE_SPEED. Regularised friction lets a held wheel creep
@@ -143,6 +146,8 @@ class Plant:
         self._coarse_factor = solver["coarse_step_factor"]
         self._coarse_step = self._coarse_factor * self._step
         self.coarse_exchange_steps = 0  # exchange steps integrated at the coarse step
+        self.edge_exchange_steps = 0  # and at half of it, near an edge (see STOP_MARGIN)
+        self._edge_factor = self._coarse_factor // 2 if self._coarse_factor >= 4 else 1
         # (link, lower and upper limit, margin) of each joint stop
         self._stops = [(link, lower, upper, STOP_MARGIN["angular" if link == m.BEND else "linear"])
                        for link, lower, upper, _, _ in m.joint_stops(vehicle)]
@@ -200,14 +205,18 @@ class Plant:
         start_state = self._mbs.systemData.GetSystemState()
         commands = self._commands.tolist()
         # the explicit integrators stay at their step: a coarser one is beyond their stability
-        coarse = (self._implicit and self._coarse_factor > 1 and self._quiet and not self.body_contact_on
-                  and steps % self._coarse_factor == 0 and self._commands_steady(commands))
+        factor = self._quiet_factor
+        if not (self._implicit and factor > 1 and not self.body_contact_on and steps % factor == 0
+                and self._commands_steady(commands)):
+            factor = 1
+        coarse = factor == self._coarse_factor > 1
         self._previous_commands = commands
         if self._implicit:  # SolveSteps starts at this step size (and returns to it after a reduction)
-            self._solver.it.maxStepSize = self._coarse_step if coarse else self._step
+            self._solver.it.maxStepSize = factor * self._step
             self._solver.newton.relativeTolerance = self._solver_params[
                 "coarse_newton_relative_tolerance" if coarse else "newton_relative_tolerance"]
         self.coarse_exchange_steps += coarse
+        self.edge_exchange_steps += factor == self._edge_factor > 1 and not coarse
         self._jacobian_reusable = coarse
         if not self._solve(self._solver, self._settings, start_time, end_time):
             if not self._implicit:
@@ -277,7 +286,7 @@ class Plant:
     def _commands_steady(self, commands: list) -> bool:
         """No drive command jumped since the last exchange step, and no wheel on the ground
         asks for more than a fraction of the traction its normal force gives (a wheel clear of
-        the terrain, as _is_quiet found it, only spins)."""
+        the terrain, as _quiet_step_factor found it, only spins)."""
         for value, previous, jump in zip(commands, self._previous_commands, self._command_jumps):
             if abs(value - previous) > jump:
                 return False
@@ -286,10 +295,11 @@ class Plant:
         return all(clear or abs(torque) <= traction * load
                    for torque, load, clear in zip(commands, self._wheel_loads, self._wheels_clear))
 
-    def _is_quiet(self, q: list, q_t: list, wheels: list, wheel_velocities: list) -> bool:
-        """Whether the state lets the next exchange step be integrated at the coarse step
-        (see COARSE_MARGIN and below): every wheel clear of the terrain or rolling on one
-        segment away from its ends, with little slip, and no joint moving into its stop."""
+    def _quiet_step_factor(self, q: list, q_t: list, wheels: list, wheel_velocities: list) -> int:
+        """How many integrator steps the state lets the next exchange step take at once (see
+        COARSE_MARGIN and below): the coarse step where every wheel is clear of the terrain or
+        rolling on one segment away from its ends, with little slip, and no joint moves into its
+        stop; half of it where only some wheel is near an edge or corner; else one."""
         radius, dt = self._vehicle["wheel_radius"], self._coarse_step
         speed = max(math.hypot(vx, vz) for vx, vz in wheel_velocities)  # the fastest wheel's
         reach = radius + COARSE_MARGIN + 2.0 * speed * dt
@@ -297,27 +307,29 @@ class Plant:
         pitch_rate = q_t[4]
         contacts = self._profile.smooth_contacts(wheels, reach)
         self._wheels_clear = [contact is None for contact in contacts]
+        near_edge = False
         for index, (contact, (vx, vz)) in enumerate(zip(contacts, wheel_velocities)):
             if contact is False:
-                return False
+                near_edge = True
+                continue
             if contact is None:
                 continue
             direction_x, direction_z, offset_x, offset_z = contact
             if math.hypot(offset_x, offset_z) > radius:  # near the ground, not on it: about to land
-                return False
+                return 1
             # the wheel's rotation rate about +y (the motion is in the vertical plane): the
             # middle module's pitch, the bend (front wheels), its own joint
             omega = pitch_rate + q_t[m.WHEELS[index]] + (q_t[m.BEND] if index < 2 else 0.0)
             # the wheel's material point at the contact: centre velocity + omega x (contact - centre)
             slip = (vx - omega * offset_z) * direction_x + (vz + omega * offset_x) * direction_z
             if abs(slip) > slip_limit:
-                return False
+                return 1
         for link, lower, upper, margin in self._stops:
             position, rate = q[link], q_t[link]
             reach = margin + 2.0 * abs(rate) * dt
             if abs(rate) > STOP_RATE and (position < lower + reach or position > upper - reach):
-                return False
-        return True
+                return 1
+        return self._edge_factor if near_edge else self._coarse_factor
 
     def _solve(self, solver, settings: exu.SimulationSettings, start_time: float, end_time: float) -> bool:
         # SolveSteps runs (it.endTime - it.startTime) / step size steps from the current state
@@ -497,7 +509,7 @@ class Plant:
 
         self._body_clearances, self._body_speed = self._body_clearances_and_speed(
             axles, rotations, axles_ahead, rotations_ahead, eps)
-        self._quiet = self._is_quiet(q, q_t, wheels, wheel_velocities)
+        self._quiet_factor = self._quiet_step_factor(q, q_t, wheels, wheel_velocities)
 
         assert len(values) == len(OUTPUT_NAMES)
         return {name: value + 0.0 for name, value in zip(OUTPUT_NAMES, values)}  # + 0.0: no -0.0

@@ -254,7 +254,8 @@ DRIVES = {"spinning": (0.0, 25.0), "rolling": (6.0, 6.0)}
 
 def _scripted_run(obstacle, drive, solver=None):
     """Open loop: the drive pushes the vehicle 0.7 s towards and over the obstacle, then it
-    coasts for 0.2 s. Returns the trace and how many exchange steps were coarse."""
+    coasts for 0.2 s. Returns the trace and how many exchange steps were coarse, and how many
+    at half the coarse step (near an edge)."""
     plant = Plant(scenario(friction=0.7, obstacles=[OBSTACLES[obstacle]], solver=solver))
     front_middle, rear = DRIVES[drive]
     on = {**dict.fromkeys(WHEEL_TORQUES[:4], front_middle), **dict.fromkeys(WHEEL_TORQUES[4:], rear)}
@@ -264,17 +265,17 @@ def _scripted_run(obstacle, drive, solver=None):
         plant.advance(DT)
         out = plant.outputs()
         trace.append([*drawn(plant)["axles"][0], out["x"], out["z"], out["incl_front_pitch"]])
-    coarse = plant.coarse_exchange_steps
+    coarse, edge = plant.coarse_exchange_steps, plant.edge_exchange_steps
     plant.close()
-    return np.array(trace), coarse  # front axle x, z, middle axle x, z, the front module's pitch
+    return np.array(trace), coarse, edge  # front axle x, z, middle axle x, z, the front module's pitch
 
 
 @pytest.mark.parametrize("drive", DRIVES)
 @pytest.mark.parametrize("obstacle", OBSTACLES)
 def test_chosen_steps_agree_with_a_ten_times_finer_fixed_step_over_each_obstacle(obstacle, drive):
     chosen = Plant(scenario())._params["solver"]["step_size"]
-    coarse, coarse_steps = _scripted_run(obstacle, drive)
-    fine, _ = _scripted_run(obstacle, drive, solver={"step_size": chosen / 10, "coarse_step_factor": 1})
+    coarse, coarse_steps, edge_steps = _scripted_run(obstacle, drive)
+    fine, *_ = _scripted_run(obstacle, drive, solver={"step_size": chosen / 10, "coarse_step_factor": 1})
     front_z = coarse[:, 1]
     if obstacle == "step":
         assert front_z[-1] > 0.29  # the front wheels are up on the step
@@ -283,9 +284,11 @@ def test_chosen_steps_agree_with_a_ten_times_finer_fixed_step_over_each_obstacle
     else:
         assert front_z.min() < 0.16 and front_z[-1] > 0.19  # into the ditch and out again
     if drive == "spinning":
-        assert coarse_steps == 0  # spinning wheels, and the torque jumps at the start and end
+        assert coarse_steps == edge_steps == 0  # spinning wheels, and the torque jumps at the start and end
     else:
         assert coarse_steps >= 30  # the roll up to the obstacle and the coast (of 90)
+        if obstacle != "step":  # rolling over the edge (at the step the wheels push into the corner)
+            assert edge_steps >= 5
     # Tolerance: 5 mm in position and 0.01 rad in pitch over the whole run: small against the
     # obstacles and the controller's thresholds (r/4 = 50 mm); an open-loop run amplifies the
     # integration error at each impact, and a fixed 10 ms step is 10 to 38 mm off here.
