@@ -58,6 +58,10 @@ HOLD_LEAVE_SPEED = 0.05
 OUTPUT_NAMES = SENSOR_NAMES + GROUND_TRUTH_NAMES  # the order _measure computes them in
 assert len(OUTPUT_NAMES) == len(PLANT_OUTPUTS)
 WHEEL_SPEEDS = operator.itemgetter(*m.WHEELS)  # from the coordinate velocities
+COMMAND_INDEX = {name: index for index, name in enumerate(COMMAND_NAMES)}
+# per command (order of COMMAND_NAMES): the tree link it drives and the sign that turns it into
+# the joint coordinate's convention
+DRIVES = list(zip(m.DRIVE_LINKS, m.DRIVE_SIGNS.tolist()))
 
 
 class PlantError(RuntimeError):
@@ -166,8 +170,9 @@ class Plant:
         self._jacobian, self._jacobian_step, self._jacobian_reusable = None, None, False
         self.rescued_steps = 0  # exchange steps the explicit rescue integrated
         self._body_contact_spheres = (False,) * len(self._model.body_markers)  # which are in contact sets
-        self._commands = np.zeros(len(COMMAND_NAMES))
-        self._previous_commands = self._commands.tolist()
+        self._commands = [0.0] * len(COMMAND_NAMES)  # as saturated, order of COMMAND_NAMES
+        self._previous_commands = list(self._commands)
+        self._drive_limits = self._model.drive_limits.tolist()
         self._command_jumps = (COMMAND_JUMP * self._model.drive_limits).tolist()
         self._steps_done = 0
         self._closed = False
@@ -181,13 +186,13 @@ class Plant:
 
     def set_inputs(self, inputs: dict[str, float]) -> None:
         for name, value in inputs.items():
-            index = COMMAND_NAMES.index(name) if name in COMMAND_NAMES else None
+            index = COMMAND_INDEX.get(name)
             if index is None:
                 raise KeyError(f"unknown plant input {name!r} (expected one of {', '.join(COMMAND_NAMES)})")
             value = float(value)
             if not math.isfinite(value):
                 raise ValueError(f"plant input {name!r} must be finite, got {value!r}")
-            limit = self._model.drive_limits[index]
+            limit = self._drive_limits[index]
             self._commands[index] = min(max(value, -limit), limit)
 
     def advance(self, dt: float) -> None:
@@ -203,7 +208,7 @@ class Plant:
         if self._solver is None:
             self._start_solver(start_time, end_time)
         start_state = self._mbs.systemData.GetSystemState()
-        commands = self._commands.tolist()
+        commands = list(self._commands)
         # the explicit integrators stay at their step: a coarser one is beyond their stability
         factor = self._quiet_factor
         if not (self._implicit and factor > 1 and not self.body_contact_on and steps % factor == 0
@@ -442,8 +447,9 @@ class Plant:
         self._jacobian, self._jacobian_step = jacobian, step
 
     def _apply_commands(self) -> None:
-        forces = np.zeros(m.N_LINKS)
-        forces[list(m.DRIVE_LINKS)] = m.DRIVE_SIGNS * self._commands
+        forces = [0.0] * m.N_LINKS
+        for (link, sign), command in zip(DRIVES, self._commands):
+            forces[link] = sign * command
         self._mbs.SetObjectParameter(self._model.tree, "jointForceVector", forces)
 
     def _coordinates(self) -> np.ndarray:
