@@ -22,8 +22,8 @@ DIVERGED = 1e4
 DIVERGED_SPEED = 20.0
 # Relative tolerance for dt being a whole number of integrator steps.
 STEP_TOLERANCE = 1e-9
-# A module's body contact is computed only while one of its body spheres is closer to the
-# terrain than this plus twice the distance the fastest sphere moves in an exchange step [m].
+# A body sphere's contact is computed only while it is closer to the terrain than this plus
+# twice the distance the fastest sphere moves in an exchange step [m].
 BODY_CONTACT_MARGIN = 0.03
 # A module's clearance is found exactly only where a cheap lower bound (its lowest body sphere
 # above the highest terrain within this window [m] along x) is under BODY_CLEARANCE_BOUND [m],
@@ -47,9 +47,24 @@ STOP_RATE = 0.01
 STOP_MARGIN = {"linear": 0.005, "angular": 0.02}
 # The yaw-rate gyro's noise stream, beside [sensors].seed.
 GYRO_STREAM = 1
+# Where all of that holds but for a wheel near an edge or a corner (rolling over it or onto it),
+# the integrator steps half the coarse step at once (at a coarse_step_factor of at least 4): over
+# the descent and the ditch of tests/test_plant.py as close to the 10x finer step as 2.5 ms.
+# The wheels' friction zone is [solver].friction_holding_zone while the vehicle stands still: from
+# when every wheel's centre and rim (relative to its module) are slower than HOLD_ENTER_SPEED
+# [m/s] until one is faster than HOLD_LEAVE_SPEED. Regularised friction lets a held wheel creep
+# at zone * tan(slope) / mu: 1.2 cm/s at 10 deg, friction 0.3 and the rolling zone of 0.02 m/s,
+# above the standing-still speed, so a standing vehicle enters the holding zone on any slope it
+# can stand on at friction 0.3 (up to 15 deg: 1.8 cm/s).
+HOLD_ENTER_SPEED = 0.025
+HOLD_LEAVE_SPEED = 0.05
 OUTPUT_NAMES = SENSOR_NAMES + GROUND_TRUTH_NAMES  # the order _measure computes them in
 assert len(OUTPUT_NAMES) == len(PLANT_OUTPUTS)
 WHEEL_SPEEDS = operator.itemgetter(*m.WHEELS)  # from the coordinate velocities
+COMMAND_INDEX = {name: index for index, name in enumerate(COMMAND_NAMES)}
+# per command (order of COMMAND_NAMES): the tree link it drives and the sign that turns it into
+# the joint coordinate's convention
+DRIVES = list(zip(m.DRIVE_LINKS, m.DRIVE_SIGNS.tolist()))
 
 
 class PlantError(RuntimeError):
@@ -160,6 +175,8 @@ class Plant:
         self._coarse_factor = solver["coarse_step_factor"]
         self._coarse_step = self._coarse_factor * self._step
         self.coarse_exchange_steps = 0  # exchange steps integrated at the coarse step
+        self.edge_exchange_steps = 0  # and at half of it, near an edge (see STOP_MARGIN)
+        self._edge_factor = self._coarse_factor // 2 if self._coarse_factor >= 4 else 1
         # (link, lower and upper limit, margin) of each joint stop
         self._stops = [(link, lower, upper, STOP_MARGIN["angular" if link == m.BEND else "linear"])
                        for link, lower, upper, _, _ in m.joint_stops(vehicle)]
@@ -174,13 +191,18 @@ class Plant:
         self._settings = self._simulation_settings()
         self._solver = None
         self._implicit = solver["integrator"] == "GeneralizedAlpha"
+        # the implicit solver's last Newton Jacobian, its step size, and whether the exchange step
+        # under way may take it instead of a new one (see _newton_jacobian)
+        self._jacobian, self._jacobian_step, self._jacobian_reusable = None, None, False
         self.rescued_steps = 0  # exchange steps the explicit rescue integrated
-        self._body_contact_modules = (False,) * len(m.MODULES)  # whose body spheres are in contact sets
-        self._commands = np.zeros(len(COMMAND_NAMES))
-        self._previous_commands = self._commands.tolist()
+        self._body_contact_spheres = (False,) * len(self._model.body_markers)  # which are in contact sets
+        self._commands = [0.0] * len(COMMAND_NAMES)  # as saturated, order of COMMAND_NAMES
+        self._previous_commands = list(self._commands)
+        self._drive_limits = self._model.drive_limits.tolist()
         self._command_jumps = (COMMAND_JUMP * self._model.drive_limits).tolist()
         self._steps_done = 0
         self._closed = False
+        self._holding = False  # whether the wheels' friction has the holding zone (see HOLD_ENTER_SPEED)
         self._outputs = self._delay_sensors(self._measure())
 
     # -- the step interface -------------------------------------------------------------
@@ -190,13 +212,13 @@ class Plant:
 
     def set_inputs(self, inputs: dict[str, float]) -> None:
         for name, value in inputs.items():
-            index = COMMAND_NAMES.index(name) if name in COMMAND_NAMES else None
+            index = COMMAND_INDEX.get(name)
             if index is None:
                 raise KeyError(f"unknown plant input {name!r} (expected one of {', '.join(COMMAND_NAMES)})")
             value = float(value)
             if not math.isfinite(value):
                 raise ValueError(f"plant input {name!r} must be finite, got {value!r}")
-            limit = self._model.drive_limits[index]
+            limit = self._drive_limits[index]
             self._commands[index] = min(max(value, -limit), limit)
 
     def advance(self, dt: float) -> None:
@@ -207,20 +229,26 @@ class Plant:
                               f"{self._step!r} s")
         self._apply_commands()
         self._gate_body_contact(dt)
+        self._model.contacts[0].frictionProportionalZone = self._friction_zone()
         start_time, end_time = self.time, (self._steps_done + steps) * self._step
         if self._solver is None:
             self._start_solver(start_time, end_time)
         start_state = self._mbs.systemData.GetSystemState()
-        commands = self._commands.tolist()
+        commands = list(self._commands)
         # the explicit integrators stay at their step: a coarser one is beyond their stability
-        coarse = (self._implicit and self._coarse_factor > 1 and self._quiet and not self.body_contact_on
-                  and steps % self._coarse_factor == 0 and self._commands_steady(commands))
+        factor = self._quiet_factor
+        if not (self._implicit and factor > 1 and not self.body_contact_on and steps % factor == 0
+                and self._commands_steady(commands)):
+            factor = 1
+        coarse = factor == self._coarse_factor > 1
         self._previous_commands = commands
         if self._implicit:  # SolveSteps starts at this step size (and returns to it after a reduction)
-            self._solver.it.maxStepSize = self._coarse_step if coarse else self._step
+            self._solver.it.maxStepSize = factor * self._step
             self._solver.newton.relativeTolerance = self._solver_params[
                 "coarse_newton_relative_tolerance" if coarse else "newton_relative_tolerance"]
         self.coarse_exchange_steps += coarse
+        self.edge_exchange_steps += factor == self._edge_factor > 1 and not coarse
+        self._jacobian_reusable = coarse
         if not self._solve(self._solver, self._settings, start_time, end_time):
             if not self._implicit:
                 raise PlantError(f"solver diverged between t = {start_time:.4f} s and {end_time:.4f} s")
@@ -231,16 +259,16 @@ class Plant:
     @property
     def body_contact_on(self) -> bool:
         """Whether any module's body spheres are in the contact computation."""
-        return any(self._body_contact_modules)
+        return any(self._body_contact_spheres)
 
     def _gate_body_contact(self, dt: float) -> None:
         """Body spheres cost a tree-marker update each per right-hand side and per contact
-        search: a module's body spheres are in the contact sets only while one of them is near
-        the terrain (as last measured). When that changes, the system is assembled again and
-        the implicit solver restarts from the current state, as after a rescue."""
+        search: a body sphere is in the contact sets only while it is near the terrain (as last
+        measured). When that changes, the system is assembled again and the implicit solver
+        restarts from the current state, as after a rescue."""
         reach = BODY_CONTACT_MARGIN + 2 * self._body_speed * dt
-        near = tuple(bool(clearance < reach) for clearance in self._body_clearances)
-        if near == self._body_contact_modules:
+        near = tuple(clearance < reach for clearance in self._body_clearances)
+        if near == self._body_contact_spheres:
             return
         state = self._mbs.systemData.GetSystemState()
         if self._solver is not None:
@@ -250,13 +278,14 @@ class Plant:
         self._mbs.Assemble()  # resets the state to the initial one: put the current one back
         for configuration in (exu.ConfigurationType.Initial, exu.ConfigurationType.Current):
             self._mbs.systemData.SetSystemState(state, configuration)
-        self._body_contact_modules = near
+        self._body_contact_spheres = near
 
     def _body_clearances_and_speed(self, axles: list, rotations: list, axles_ahead: list, rotations_ahead: list,
                                    eps: float) -> tuple[list, float]:
-        """Each module's clearance (its body spheres' nearest distance to the terrain, less
-        their radius; a lower bound where that is at least BODY_CLEARANCE_BOUND) and the speed
-        of the fastest body sphere, from the frames now and eps along the velocity."""
+        """Each body sphere's clearance (its distance to the terrain less its radius; a lower
+        bound for all of a module's spheres where that is at least BODY_CLEARANCE_BOUND), module
+        by module, and the speed of the fastest body sphere, from the frames now and eps along
+        the velocity."""
         spheres, radius = self._body_spheres, self._model.body_radius
         clearances, step_sq = [], 0.0
         for (x, _, z), rotation, (x_ahead, _, z_ahead), rotation_ahead in zip(axles, rotations, axles_ahead,
@@ -268,8 +297,11 @@ class Plant:
             lowest = z - reach_z - self._profile.max_height(x - reach_x - BODY_CLEARANCE_WINDOW,
                                                              x + reach_x + BODY_CLEARANCE_WINDOW)
             bound = min(BODY_CLEARANCE_WINDOW, lowest) - radius
-            clearances.append(bound if bound >= BODY_CLEARANCE_BOUND else self._profile.distance(
-                [(x + along * axis_x, z + along * axis_z) for along in spheres]) - radius)
+            if bound >= BODY_CLEARANCE_BOUND:
+                clearances += [bound] * len(spheres)
+            else:
+                clearances += [self._profile.distance([(x + along * axis_x, z + along * axis_z)]) - radius
+                               for along in spheres]
             # a module's point velocities are affine along its axis: an end sphere is its fastest
             for along in (spheres[0], spheres[-1]):
                 step_x = (x_ahead + along * rotation_ahead[0][0]) - (x + along * axis_x)
@@ -291,8 +323,7 @@ class Plant:
                    for along in spheres]
         # nearer than the bound: exact; else the bound (a lower one), as on the profile
         distances = self._surface.distances(centres, radius + BODY_CLEARANCE_BOUND)
-        count = len(spheres)
-        clearances = [min(distances[i:i + count]) - radius for i in range(0, len(distances), count)]
+        clearances = [distance - radius for distance in distances]  # per sphere, as the gate takes them
         step_sq = 0.0
         for axle, rotation, axle_ahead, rotation_ahead in zip(axles, rotations, axles_ahead, rotations_ahead):
             for along in (spheres[0], spheres[-1]):  # an end sphere is a module's fastest
@@ -300,7 +331,9 @@ class Plant:
                         for k in range(3)]
                 step_sq = max(step_sq, sum(d * d for d in step))
         self._body_clearances, self._body_speed = clearances, math.sqrt(step_sq) / eps
-        self._quiet = self._is_quiet_on_surface(q, q_t, rotations, wheels, wheel_velocities)
+        self._update_holding(wheel_velocities, q_t)
+        quiet = self._is_quiet_on_surface(q, q_t, rotations, wheels, wheel_velocities)
+        self._quiet_factor = self._coarse_factor if quiet else 1
         return list(self._wheel_loads)
 
     def _is_quiet_on_surface(self, q: list, q_t: list, rotations: list, wheels: list, wheel_velocities: list) -> bool:
@@ -310,14 +343,15 @@ class Plant:
         radius, dt = self._vehicle["wheel_radius"], self._coarse_step
         speed = max(math.sqrt(sum(v * v for v in velocity)) for velocity in wheel_velocities)
         reach = radius + COARSE_MARGIN + 2.0 * speed * dt
-        slip_limit = SLIP_FRACTION * self._solver_params["friction_proportional_zone"]
+        slip_limit = SLIP_FRACTION * self._friction_zone()
         # the middle module's angular velocity from the base's Rz Ry Rx rates; the bend and the
         # wheels turn about the modules' y axis (the same for every module)
         axis_y, axis_x = [-math.sin(q[3]), math.cos(q[3]), 0.0], [row[0] for row in rotations[1]]
         omega_base = [q_t[3] * (k == 2) + q_t[4] * axis_y[k] + q_t[5] * axis_x[k] for k in range(3)]
         module_y = [row[1] for row in rotations[1]]
-        for index, (contact, velocity) in enumerate(zip(self._surface.smooth_contacts(wheels, reach),
-                                                        wheel_velocities)):
+        contacts = self._surface.smooth_contacts(wheels, reach)
+        self._wheels_clear = [contact is None for contact in contacts]
+        for index, (contact, velocity) in enumerate(zip(contacts, wheel_velocities)):
             if contact is False:
                 return False
             if contact is None:
@@ -336,43 +370,61 @@ class Plant:
             if math.sqrt(sum(v * v for v in tangential)) > slip_limit:
                 return False
         return self._joints_clear_of_stops(q, q_t, dt)
+    def _update_holding(self, wheel_velocities: list, q_t: list) -> None:
+        """Whether the vehicle stands still (HOLD_ENTER_SPEED): every wheel centre and rim slow."""
+        fastest = max(max(math.hypot(*velocity) for velocity in wheel_velocities),
+                      max(abs(rate) for rate in WHEEL_SPEEDS(q_t)) * self._vehicle["wheel_radius"])
+        self._holding = fastest < (HOLD_LEAVE_SPEED if self._holding else HOLD_ENTER_SPEED)
+
+    def _friction_zone(self) -> float:
+        """The wheels' regularised friction zone for the next exchange step: the holding one
+        while the vehicle stands still (HOLD_ENTER_SPEED), the rolling one otherwise."""
+        return self._solver_params["friction_holding_zone" if self._holding else "friction_proportional_zone"]
 
     def _commands_steady(self, commands: list) -> bool:
-        """No drive command jumped since the last exchange step, and no wheel asks for more
-        than a fraction of the traction its normal force gives."""
+        """No drive command jumped since the last exchange step, and no wheel on the ground
+        asks for more than a fraction of the traction its normal force gives (a wheel clear of
+        the terrain, as _quiet_step_factor found it, only spins)."""
         for value, previous, jump in zip(commands, self._previous_commands, self._command_jumps):
             if abs(value - previous) > jump:
                 return False
         traction = TRACTION_FRACTION * self._model.terrain["friction"] * self._vehicle["wheel_radius"]
         # the wheel torques lead the commands
-        return all(abs(torque) <= traction * load for torque, load in zip(commands, self._wheel_loads))
+        return all(clear or abs(torque) <= traction * load
+                   for torque, load, clear in zip(commands, self._wheel_loads, self._wheels_clear))
 
-    def _is_quiet(self, q: list, q_t: list, wheels: list, wheel_velocities: list) -> bool:
-        """Whether the state lets the next exchange step be integrated at the coarse step
-        (see COARSE_MARGIN and below): every wheel clear of the terrain or rolling on one
-        segment away from its ends, with little slip, and no joint moving into its stop."""
+    def _quiet_step_factor(self, q: list, q_t: list, wheels: list, wheel_velocities: list) -> int:
+        """How many integrator steps the state lets the next exchange step take at once (see
+        COARSE_MARGIN and below): the coarse step where every wheel is clear of the terrain or
+        rolling on one segment away from its ends, with little slip, and no joint moves into its
+        stop; half of it where only some wheel is near an edge or corner; else one."""
         radius, dt = self._vehicle["wheel_radius"], self._coarse_step
         speed = max(math.hypot(vx, vz) for vx, vz in wheel_velocities)  # the fastest wheel's
         reach = radius + COARSE_MARGIN + 2.0 * speed * dt
-        slip_limit = SLIP_FRACTION * self._solver_params["friction_proportional_zone"]
+        slip_limit = SLIP_FRACTION * self._friction_zone()
         pitch_rate = q_t[4]
-        for index, (contact, (vx, vz)) in enumerate(zip(self._profile.smooth_contacts(wheels, reach),
-                                                          wheel_velocities)):
+        contacts = self._profile.smooth_contacts(wheels, reach)
+        self._wheels_clear = [contact is None for contact in contacts]
+        near_edge = False
+        for index, (contact, (vx, vz)) in enumerate(zip(contacts, wheel_velocities)):
             if contact is False:
-                return False
+                near_edge = True
+                continue
             if contact is None:
                 continue
             direction_x, direction_z, offset_x, offset_z = contact
             if math.hypot(offset_x, offset_z) > radius:  # near the ground, not on it: about to land
-                return False
+                return 1
             # the wheel's rotation rate about +y (the motion is in the vertical plane): the
             # middle module's pitch, the bend (front wheels), its own joint
             omega = pitch_rate + q_t[m.WHEELS[index]] + (q_t[m.BEND] if index < 2 else 0.0)
             # the wheel's material point at the contact: centre velocity + omega x (contact - centre)
             slip = (vx - omega * offset_z) * direction_x + (vz + omega * offset_x) * direction_z
             if abs(slip) > slip_limit:
-                return False
-        return self._joints_clear_of_stops(q, q_t, dt)
+                return 1
+        if not self._joints_clear_of_stops(q, q_t, dt):
+            return 1
+        return self._edge_factor if near_edge else self._coarse_factor
 
     def _joints_clear_of_stops(self, q: list, q_t: list, dt: float) -> bool:
         """No joint moving faster than STOP_RATE within its margin (plus twice its travel in dt) of a stop."""
@@ -463,10 +515,40 @@ class Plant:
             contact.UpdateContacts(self._mbs)
         if not self._solver.InitializeSolver(self._mbs, self._settings):
             raise PlantError(f"the solver could not be initialised at t = {start_time:.4f} s")
+        if self._implicit:
+            self._jacobian, self._jacobian_step = None, None
+            self._solver.SetUserFunctionComputeNewtonJacobian(self._mbs, self._newton_jacobian)
+
+    def _newton_jacobian(self, solver, mbs: exu.MainSystem, settings: exu.SimulationSettings) -> None:
+        """The Newton Jacobian of the generalized-alpha step, as Exudyn forms it (its
+        CSolverImplicitSecondOrderTimeInt::ComputeNewtonJacobian, scaled by beta h^2; the model has
+        no constraints and no first-order coordinates), except that the first one an exchange step
+        asks for is the last one computed if the step size is the same and the exchange step is
+        integrated at the coarse step: SolveSteps asks for a new one at its start, so every coarse
+        exchange step paid a full Jacobian (31 passes of the tree's equations of motion by finite
+        differences, more than half of its cost); the modified Newton iteration asks again where
+        the old one does not converge fast enough. Fine exchange steps (a quarter of a Jacobian
+        per integrator step) keep Exudyn's new one: reused there too, the accuracy test's ditch
+        with spinning wheels came 4.9 mm from the finer step, against 3.6 mm, for no measurable
+        gain on the standard course."""
+        step = solver.it.currentStepSize
+        if self._jacobian_reusable and step == self._jacobian_step:
+            self._jacobian_reusable = False
+            solver.SetSystemJacobian(self._jacobian)
+            return
+        self._jacobian_reusable = False
+        scale = solver.newmarkBeta * step * step
+        velocity_factor = solver.newmarkGamma / (step * solver.newmarkBeta)
+        solver.ComputeJacobianODE2RHS(mbs, -scale, -velocity_factor * scale, -scale, 0)
+        # the mass matrix as Exudyn's own Jacobian takes it: the one of the last residual
+        jacobian = solver.GetSystemJacobian() + (1.0 - solver.alphaM) / (1.0 - solver.alphaF) * solver.GetSystemMassMatrix()
+        solver.SetSystemJacobian(jacobian)
+        self._jacobian, self._jacobian_step = jacobian, step
 
     def _apply_commands(self) -> None:
-        forces = np.zeros(m.N_LINKS)
-        forces[list(m.DRIVE_LINKS)] = m.DRIVE_SIGNS * self._commands
+        forces = [0.0] * m.N_LINKS
+        for (link, sign), command in zip(DRIVES, self._commands):
+            forces[link] = sign * command
         self._mbs.SetObjectParameter(self._model.tree, "jointForceVector", forces)
 
     def _coordinates(self) -> np.ndarray:
@@ -540,10 +622,11 @@ class Plant:
         self._wheel_loads = self._profile.normal_forces(wheels, wheel_velocities, self._vehicle["wheel_radius"],
                                                         self._model.contact_stiffness, self._model.contact_damping)
         values += self._wheel_loads
+        self._update_holding(wheel_velocities, q_t)
 
         self._body_clearances, self._body_speed = self._body_clearances_and_speed(
             axles, rotations, axles_ahead, rotations_ahead, eps)
-        self._quiet = self._is_quiet(q, q_t, wheels, wheel_velocities)
+        self._quiet_factor = self._quiet_step_factor(q, q_t, wheels, wheel_velocities)
 
         assert len(values) == len(OUTPUT_NAMES)
         return {name: value + 0.0 for name, value in zip(OUTPUT_NAMES, values)}  # + 0.0: no -0.0

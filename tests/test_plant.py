@@ -100,23 +100,30 @@ def _downhill(a, b):
 def test_held_wheels_stay_on_10_deg_and_slide_on_20_deg_at_friction_0_3():
     friction, g = 0.3, 9.81
     standing = _slope_plant(10.0, friction)
-    zone = standing._params["solver"]["friction_proportional_zone"]
+    solver, vehicle = standing._params["solver"], standing._params["vehicle"]
     start = standing.outputs()
     run(standing, 1.0)
-    middle = standing.outputs()
-    run(standing, 1.0)
+    settled = standing.outputs()
+    run(standing, 10.0)
     end = standing.outputs()
     standing.close()
-    # regularised Coulomb friction creeps at zone * tan(a) / mu at most, and does not speed up
-    creep_limit = zone * math.tan(math.radians(10.0)) / friction
+    # issue 10: a stop holds, less than 5 cm in 10 s on 10 deg at friction 0.3 (with the rolling
+    # friction zone it crept 11.8 cm: zone * tan(a) / mu, 1.2 cm/s)
+    assert 0.0 <= _downhill(settled, end) < 0.05
+    # standing still, the wheels' friction has the holding zone: regularised Coulomb friction
+    # creeps at zone * tan(a) / mu at most, plus what the held wheels turn through the finite
+    # holding damping under their share of the downhill force, and does not speed up
+    angle = math.radians(10.0)
+    downhill_torque = vehicle_mass(vehicle) * g * math.sin(angle) * vehicle["wheel_radius"] / 6
+    wheel_creep = downhill_torque / vehicle["wheel_damping"] * vehicle["wheel_radius"]
+    creep_limit = solver["friction_holding_zone"] * math.tan(angle) / friction + wheel_creep
+    assert _downhill(settled, end) < creep_limit * 10.0 * 1.02
+    assert _downhill(settled, end) / 10.0 <= _downhill(start, settled) / 1.0 + 1e-4
     # facing uphill: nose up, as the inclinometers and the ground truth say
     for pitch in (end["pitch"], end["incl_front_pitch"], end["incl_rear_pitch"]):
-        assert pitch == pytest.approx(math.radians(10.0), abs=2e-3)
-    weight = vehicle_mass(standing._params["vehicle"]) * g
-    assert sum(end[n] for n in NORMAL_FORCES) == pytest.approx(weight * math.cos(math.radians(10.0)), rel=0.01)
-    # (2 %: the held wheels themselves creep through the finite holding damping)
-    assert 0.0 <= _downhill(middle, end) < creep_limit * 1.02
-    assert _downhill(middle, end) <= _downhill(start, middle) + 1e-4
+        assert pitch == pytest.approx(angle, abs=2e-3)
+    weight = vehicle_mass(vehicle) * g
+    assert sum(end[n] for n in NORMAL_FORCES) == pytest.approx(weight * math.cos(angle), rel=0.01)
 
     sliding = _slope_plant(20.0, friction)
     run(sliding, 0.5)
@@ -247,7 +254,8 @@ DRIVES = {"spinning": (0.0, 25.0), "rolling": (6.0, 6.0)}
 
 def _scripted_run(obstacle, drive, solver=None):
     """Open loop: the drive pushes the vehicle 0.7 s towards and over the obstacle, then it
-    coasts for 0.2 s. Returns the trace and how many exchange steps were coarse."""
+    coasts for 0.2 s. Returns the trace and how many exchange steps were coarse, and how many
+    at half the coarse step (near an edge)."""
     plant = Plant(scenario(friction=0.7, obstacles=[OBSTACLES[obstacle]], solver=solver))
     front_middle, rear = DRIVES[drive]
     on = {**dict.fromkeys(WHEEL_TORQUES[:4], front_middle), **dict.fromkeys(WHEEL_TORQUES[4:], rear)}
@@ -257,17 +265,17 @@ def _scripted_run(obstacle, drive, solver=None):
         plant.advance(DT)
         out = plant.outputs()
         trace.append([*drawn(plant)["axles"][0], out["x"], out["z"], out["incl_front_pitch"]])
-    coarse = plant.coarse_exchange_steps
+    coarse, edge = plant.coarse_exchange_steps, plant.edge_exchange_steps
     plant.close()
-    return np.array(trace), coarse  # front axle x, z, middle axle x, z, the front module's pitch
+    return np.array(trace), coarse, edge  # front axle x, z, middle axle x, z, the front module's pitch
 
 
 @pytest.mark.parametrize("drive", DRIVES)
 @pytest.mark.parametrize("obstacle", OBSTACLES)
 def test_chosen_steps_agree_with_a_ten_times_finer_fixed_step_over_each_obstacle(obstacle, drive):
     chosen = Plant(scenario())._params["solver"]["step_size"]
-    coarse, coarse_steps = _scripted_run(obstacle, drive)
-    fine, _ = _scripted_run(obstacle, drive, solver={"step_size": chosen / 10, "coarse_step_factor": 1})
+    coarse, coarse_steps, edge_steps = _scripted_run(obstacle, drive)
+    fine, *_ = _scripted_run(obstacle, drive, solver={"step_size": chosen / 10, "coarse_step_factor": 1})
     front_z = coarse[:, 1]
     if obstacle == "step":
         assert front_z[-1] > 0.29  # the front wheels are up on the step
@@ -276,9 +284,11 @@ def test_chosen_steps_agree_with_a_ten_times_finer_fixed_step_over_each_obstacle
     else:
         assert front_z.min() < 0.16 and front_z[-1] > 0.19  # into the ditch and out again
     if drive == "spinning":
-        assert coarse_steps == 0  # spinning wheels, and the torque jumps at the start and end
+        assert coarse_steps == edge_steps == 0  # spinning wheels, and the torque jumps at the start and end
     else:
         assert coarse_steps >= 30  # the roll up to the obstacle and the coast (of 90)
+        if obstacle != "step":  # rolling over the edge (at the step the wheels push into the corner)
+            assert edge_steps >= 5
     # Tolerance: 5 mm in position and 0.01 rad in pitch over the whole run: small against the
     # obstacles and the controller's thresholds (r/4 = 50 mm); an open-loop run amplifies the
     # integration error at each impact, and a fixed 10 ms step is 10 to 38 mm off here.
