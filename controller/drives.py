@@ -30,6 +30,7 @@ class Task:
     bend: float | None = None          # bend angle goal [rad]; None: passive
     bend_rate: float = 0.0             # [rad/s] the goal is approached at this rate
     bend_gain: float = 1.0             # scale of the bend regulator's gains (the descent drops it tenfold)
+    bend_torque: float = 0.0           # [N m] fed forward on the bend regulator (a load known from the geometry)
     ext_front: float = 0.0             # extension goals [m]
     ext_rear: float = 0.0
     front_anchor: bool = True          # formula (3): the front wheels keep their speed while the front slides
@@ -97,9 +98,9 @@ class Drives:
                 self.bend_active = True
             goal = min(max(task.bend, v.bend_min), v.bend_max)
             self.bend_ramp.toward(goal, task.bend_rate)
-            commands["torque_bend"] = self.bend_pid.step(self.bend_ramp.value - sensors["bend_angle"],
-                                                         self.bend_ramp.rate - sensors["bend_rate"],
-                                                         gain_scale=task.bend_gain)
+            torque = self.bend_pid.step(self.bend_ramp.value - sensors["bend_angle"],
+                                        self.bend_ramp.rate - sensors["bend_rate"], gain_scale=task.bend_gain)
+            commands["torque_bend"] = min(max(torque + task.bend_torque, -v.bend_torque_max), v.bend_torque_max)
 
         # Wheels: ground speed tasks ramped, corrected by formula (3) for the modules' sliding.
         omega0 = {}

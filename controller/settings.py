@@ -37,6 +37,7 @@ class Vehicle:
     module_height: float
     mass: float             # the whole vehicle [kg]
     wheel_inertia: float    # a wheel's spin inertia [kg m^2]
+    gravity: float          # [m/s^2]
 
     @property
     def spacing_max(self) -> float:
@@ -124,7 +125,7 @@ def _vehicle(params: Mapping[str, Mapping[str, Any]]) -> Vehicle:
         rangefinders=tuple(Rangefinder(s[f"range_{i}_mount_x"], math.radians(s[f"range_{i}_angle_deg"]))
                            for i in (1, 2, 3)),
         module_length=v["module_length"], module_height=v["module_height"],
-        mass=vehicle_mass(v), wheel_inertia=wheel_spin_inertia(v))
+        mass=vehicle_mass(v), wheel_inertia=wheel_spin_inertia(v), gravity=params["solver"]["gravity"])
 
 
 def _scaled(table: Mapping[str, float], r: float) -> dict[str, float]:

@@ -59,6 +59,7 @@ class StepObstacle:
 class DropObstacle:
     edge_x: float                    # where rangefinder 2 last saw the upper level
     depth: float                     # > 0
+    far_x: float | None = None       # a far wall rising from the lower level (rangefinder 1), if seen
 
 
 @dataclass

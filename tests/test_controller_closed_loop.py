@@ -85,12 +85,42 @@ def test_a_015_step_is_climbed_at_friction_03_in_jacobi_order_with_20_ms_of_late
                       latency=0.02), "completed")
 
 
+# -- the descent and the trench (issue 10) ----------------------------------------------------------
+def test_a_15_m_trench_is_crossed_at_friction_03():
+    # 1.5 m x 0.3 m: on the softened bend alone (the paper's tenfold gain drop) the middle axle fell
+    # instead of lowering, the front module tipped nose down and the climb out never began
+    check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.3, "width": 1.5}, friction=0.3, end_time=70.0),
+          "completed")
+
+
+def test_a_15_m_trench_is_crossed_in_jacobi_order_with_20_ms_of_latency():
+    check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.3, "width": 1.5}, friction=0.5, end_time=70.0,
+                      algorithm="jacobi", latency=0.02), "completed")
+
+
+def test_a_056_drop_is_descended_without_tipping_at_friction_03():
+    # the deepest drop of the envelope, kept while the lowering changed for the trench: a stiffer
+    # bend gain (0.4 instead of the tenfold drop) tipped it over at every friction; a rear module
+    # retracted while its wheels are still up pitches the vehicle towards asin(0.56 / 0.6) = 69 deg
+    result = closed_loop({"type": "descent", "x": OBSTACLE_X, "depth": 0.56}, friction=0.3)
+    check(result, "completed")
+    assert result["max_abs_pitch"] < math.radians(50)
+
+
+def test_a_10_m_trench_too_narrow_to_climb_out_of_is_an_emergency_stop_short_of_the_edge():
+    # 1.0 m x 0.3 m: the front wheels meet the far wall before the middle axle is over the near
+    # edge; driven into, it tipped over
+    check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.3, "width": 1.0}, friction=0.5, end_time=20.0),
+          "emergency_stop")
+
+
 TARGETS = [
     ({"type": "step", "height": 0.10}, "completed"),
     ({"type": "step", "height": 0.40}, "completed"),
     ({"type": "step", "height": 0.50}, "completed"),
     ({"type": "descent", "depth": 0.25}, "completed"),
     ({"type": "descent", "depth": 0.50}, "completed"),
+    ({"type": "descent", "depth": 0.56}, "completed"),
     ({"type": "ditch", "depth": 0.6, "width": 0.3}, "completed"),
     ({"type": "ditch", "depth": 0.6, "width": 0.5}, "completed"),
     ({"type": "ditch", "depth": 0.6, "width": 0.7}, "completed"),

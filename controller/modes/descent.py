@@ -8,11 +8,11 @@ level to the edge, front lowered, over the edge, middle lowered on a soft bend."
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ..drives import Task
 from ..settings import Settings
-from ..stage import (BRAKED, DITCH_CROSSING, STEP_CLIMB, Context, DitchObstacle, DropObstacle, Sensors, Stage,
+from ..stage import (BRAKED, DITCH_CROSSING, EMERGENCY, STEP_CLIMB, Context, DitchObstacle, DropObstacle, Sensors, Stage,
                      StepObstacle, Switch, counterweight, ended)
 from .selection import classify_here
 
@@ -28,21 +28,54 @@ def watched(seen: bool, watch: Watch, settings: Settings) -> bool:
     return watch.count >= settings.confirm_samples
 
 
-def far_wall_seen(c: Context, sensors: Sensors) -> Switch | None:
-    """Fig. 3's far-wall test, kept running while the descent closes on the edge: rangefinder 1
-    first meets the far wall of a wide or deep ditch near its bottom, too low to tell from the
-    bottom; closer, its hit point climbs the wall. Once the test finds a ditch for
+@dataclass
+class Approach:
+    """What the stages before the edge watch for: a ditch, and a far wall rising from the lower level."""
+    ditch: Watch = field(default_factory=Watch)
+    wall: Watch = field(default_factory=Watch)
+
+
+def narrowest_trench(settings: Settings, drop: DropObstacle) -> float:
+    """The narrowest gap of this depth the descent can go down into and climb out of: at the end
+    of the descent the front module lies level on the floor with its wheels short of the far
+    wall, and the middle axle must be clear of the near wall by its wheel and the margin."""
+    v, d = settings.vehicle, settings.descent
+    return 2 * v.wheel_radius + v.axle_spacing + front_extension(settings, drop) + d["middle_past_edge"]
+
+
+def approach_watch(c: Context, sensors: Sensors) -> Switch | None:
+    """Before the edge. Fig. 3's far-wall test, kept running while the descent closes on the edge:
+    rangefinder 1 first meets the far wall of a wide or deep ditch near its bottom, too low to
+    tell from the bottom; closer, its hit point climbs the wall. Once the test finds a ditch for
     confirm_samples samples (rangefinder 1 above rangefinder 2's bottom by the wall threshold,
-    within the extended wheel spacing of the near edge), the ditch crossing takes over.
-    The paper decides once; it is silent on this case."""
+    within the extended wheel spacing of the near edge), the ditch crossing takes over. The
+    paper decides once; it is silent on this case. A wall too far to bridge: trench_watch."""
+    o, m = c.obstacle, c.memory
     e1, e2 = c.world_estimate(sensors, 1), c.world_estimate(sensors, 2)
-    if not watched(classify_here(c, e1, e2) == DITCH_CROSSING, c.memory, c.settings):
-        return None
-    return Switch(DITCH_CROSSING, DitchObstacle(edge_x=c.obstacle.edge_x, far_x=c.middle_x + e1.x))
+    if watched(classify_here(c, e1, e2) == DITCH_CROSSING, m.ditch, c.settings):
+        return Switch(DITCH_CROSSING, DitchObstacle(edge_x=o.edge_x, far_x=c.middle_x + e1.x))
+    return trench_watch(c, sensors)
+
+
+def trench_watch(c: Context, sensors: Sensors) -> Switch | None:
+    """While the middle wheels are on the upper level (the reference of the estimates: over the
+    edge, they leave it): a far wall rising from the lower level beyond the edge (rangefinder 1
+    above it by the trench_wall threshold) is kept, the climb out of the trench starts there
+    (rear_down). A trench too wide to bridge and narrower than the descent and the climb need
+    (narrowest_trench) is the emergency stop, before the middle axle goes over the edge."""
+    o, th = c.obstacle, c.settings.thresholds
+    e1 = c.world_estimate(sensors, 1)
+    beyond = c.middle_x + e1.x > o.edge_x + c.v.wheel_radius
+    if o.far_x is None and watched(e1.hit and beyond and e1.H > -o.depth + th["trench_wall"], c.memory.wall,
+                                   c.settings):
+        o.far_x = c.middle_x + e1.x
+    if o.far_x is not None and c.v.spacing_max < o.far_x - o.edge_x < narrowest_trench(c.settings, o):
+        return EMERGENCY   # (a narrower one is a ditch: approach_watch's test takes it as its beam climbs the wall)
+    return None
 
 
 def descent_counterweight(c: Context, sensors: Sensors):
-    switch = far_wall_seen(c, sensors)
+    switch = approach_watch(c, sensors)
     if switch is not None:
         return None, switch
     return counterweight(c, sensors)
@@ -51,7 +84,7 @@ def descent_counterweight(c: Context, sensors: Sensors):
 def to_edge(c: Context, sensors: Sensors):
     """Pos 6: to the edge with the front module held rigid and level; the middle wheels
     (passive) measure the travel."""
-    switch = far_wall_seen(c, sensors)
+    switch = approach_watch(c, sensors)
     if switch is not None:
         return None, switch
     s = c.settings
@@ -81,11 +114,18 @@ def front_goal(settings: Settings, drop: DropObstacle) -> float:
 
 
 def lower_front(c: Context, sensors: Sensors):
-    """Pos 6-7: the front module extends and is lowered until its wheels are just above the
-    lower surface."""
+    """Pos 6-7: the front module is lowered and extends until its wheels are just above the lower
+    surface. The front reaches out over the edge only as far as the retracted front does level:
+    extended while still nearly level, it would put the centre of mass over the middle wheels at
+    the edge and tip the vehicle forward onto its nose (the rear counterweight alone holds it)."""
+    switch = trench_watch(c, sensors)
+    if switch is not None:
+        return None, switch
     goal, extension = front_goal(c.settings, c.obstacle), front_extension(c.settings, c.obstacle)
+    spacing = c.v.axle_spacing
+    reach_level = spacing / max(math.cos(sensors["bend_angle"]), spacing / c.v.spacing_max) - spacing
     task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=goal, bend_rate=c.settings.speeds["lower_rate"],
-                ext_front=extension, ext_rear=c.v.extension_max, front_anchor=False)
+                ext_front=min(extension, reach_level), ext_rear=c.v.extension_max, front_anchor=False)
     extended = c.extension_settled("front", extension, sensors)
     return task, ended(extended and c.bend_settled(goal, sensors))
 
@@ -104,40 +144,64 @@ def over_edge(c: Context, sensors: Sensors):
     return task, ended(c.middle_x >= past)
 
 
+def hanging_middle_load(c: Context, sensors: Sensors) -> float:
+    """The bend torque that carries the middle module while it hangs between the rear wheels (on
+    the upper level) and the front wheels (on the lower one), rolling free: a third of the
+    vehicle's weight at the middle axle, the front module a lever to the front wheels' contact.
+    With a and b the horizontal reaches from the middle axle to the front axle and from the rear
+    axle to the middle one, the torque is -m g a b / (a + b) (< 0: it holds the middle up)."""
+    v = c.v
+    a = c.front_length(sensors) * math.cos(sensors["incl_front_pitch"])
+    b = c.rear_length(sensors) * math.cos(sensors["incl_rear_pitch"])
+    return -v.mass / 3.0 * v.gravity * a * b / (a + b)
+
+
 def lower_middle(c: Context, sensors: Sensors):
     """Pos 8: the bend regulator's gain drops tenfold and the bend opens, so the middle axle
-    sinks smoothly onto the lower surface; the rear wheels hold, front and middle roll."""
+    sinks smoothly onto the lower surface; the rear wheels hold, front and middle roll. The
+    middle's weight is fed forward on the bend (hanging_middle_load): the soft regulator then
+    only has the motion to make, and the middle sinks at the bend's rate instead of falling."""
     s, o, tol = c.settings, c.obstacle, c.settings.tolerances
     pitch = math.asin(min(1.0, o.depth / c.rear_length(sensors)))
     task = Task(wheels={"rear": BRAKED}, bend=pitch + tol["level"], bend_rate=s.speeds["lower_rate"],
-                bend_gain=s.descent["bend_gain_drop"], ext_front=front_extension(s, o), ext_rear=c.v.extension_max)
+                bend_gain=s.descent["bend_gain_drop"], bend_torque=hanging_middle_load(c, sensors),
+                ext_front=front_extension(s, o), ext_rear=c.v.extension_max)
     return task, ended(sensors["incl_rear_pitch"] <= -pitch + tol["level"])
 
 
 def rear_down(c: Context, sensors: Sensors):
-    """Pos 8 to 1: the rear module retracts and the wheels drive on, the soft bend keeping the
-    front level, until rangefinder 3 sees ground under the rear wheels, level and retracted."""
+    """Pos 8 to 1: the wheels drive on, the soft bend keeping the front level, until rangefinder 3
+    sees ground under the rear wheels, level and retracted. The rear module stays extended until
+    its wheels are down and the middle module level: retracted while its wheels are still up,
+    it would pitch the vehicle nose down towards asin(depth / retracted spacing), 69 deg at
+    0.56 m, instead of the extended frame's 44."""
     s, tol, th = c.settings, c.settings.tolerances, c.settings.thresholds
     creep = s.speeds["creep"]
-    task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=-sensors["incl_rear_pitch"],
-                bend_rate=s.speeds["lower_rate"], bend_gain=s.descent["bend_gain_drop"],
-                ext_front=front_extension(s, c.obstacle), ext_rear=0.0, front_anchor=False)
     ground = abs(c.rear_estimate(sensors).H) <= th["ground"]
     level = abs(sensors["incl_rear_pitch"]) <= tol["level"]
-    e2 = c.world_estimate(sensors, 2)
+    task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=-sensors["incl_rear_pitch"],
+                bend_rate=s.speeds["lower_rate"], bend_gain=s.descent["bend_gain_drop"],
+                ext_front=front_extension(s, c.obstacle), ext_rear=0.0 if level else c.v.extension_max,
+                front_anchor=False)
+    o, e2 = c.obstacle, c.world_estimate(sensors, 2)
+    # A trench shorter than the vehicle: the front meets the far wall before the rear is down.
+    # The paper's Fig. 3 would pass through nominal, but nominal retracts the modules and drives
+    # the rear wheels alone: the climb takes over here, the rear still up on the near side. The
+    # wall is the one rangefinder 1 saw before the edge, once the front wheels reach it (close
+    # to it, rangefinder 2's emitter can end inside the wall and see nothing), or a rise that
+    # rangefinder 2 sees ahead of the front wheels (in the world's vertical).
+    front_x = c.middle_x + c.front_length(sensors) * math.cos(sensors["incl_front_pitch"])
+    if o.far_x is not None and front_x >= o.far_x - c.v.wheel_radius - th["ground"]:
+        return None, Switch(STEP_CLIMB, StepObstacle(wall_x=o.far_x))
     if watched(e2.hit and e2.H > th["step"], c.memory, s):
-        # A rise ahead of the front wheels (rangefinder 2, in the world's vertical): a trench
-        # shorter than the vehicle, the front meets the far wall before the rear is down. The
-        # paper's Fig. 3 would pass through nominal, but nominal retracts the modules and drives
-        # the rear wheels alone: the climb takes over here, the rear still up on the near side.
         return None, Switch(STEP_CLIMB, StepObstacle(wall_x=c.middle_x + e2.x))
     return task, ended(ground and level and sensors["ext_rear"] <= tol["extension"])
 
 
 STAGES = (
-    Stage(descent_counterweight, memory=lambda c, s: Watch()),
-    Stage(to_edge, memory=lambda c, s: Watch()),
-    Stage(lower_front),
+    Stage(descent_counterweight, memory=lambda c, s: Approach()),
+    Stage(to_edge, memory=lambda c, s: Approach()),
+    Stage(lower_front, memory=lambda c, s: Approach()),
     Stage(over_edge, odometry="rear"),
     Stage(lower_middle, odometry="rear"),
     Stage(rear_down, memory=lambda c, s: Watch()),
