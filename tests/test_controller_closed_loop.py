@@ -11,7 +11,7 @@ from controller import Controller, load_settings
 from cosim.outcome import OutcomeMonitor
 from cosim.standalone import simulate_standalone
 from interface.scenario import scenario_from_dict
-from interface.signals import MODES
+from interface.signals import MODES, SENSOR_NAMES
 
 OBSTACLE_X = 2.0
 
@@ -112,6 +112,37 @@ def test_a_10_m_trench_too_narrow_to_climb_out_of_is_an_emergency_stop_short_of_
     # edge; driven into, it tipped over
     check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.3, "width": 1.0}, friction=0.5, end_time=20.0),
           "emergency_stop")
+
+
+def level_sensors(settings, pitch: float, bend: float = 0.0, ext_front: float = 0.0, ext_rear: float = 0.0) -> dict:
+    """The sensors of a still vehicle in this configuration, its middle module pitched by `pitch`,
+    every beam reading the range it has on level ground."""
+    v = settings.vehicle
+    sensors = dict.fromkeys(SENSOR_NAMES, 0.0)
+    for i, finder in enumerate(v.rangefinders, 1):
+        sensors[f"range_{i}"] = v.wheel_radius / math.sin(finder.angle)
+    sensors.update(incl_rear_pitch=pitch, incl_front_pitch=pitch + bend, bend_angle=bend, ext_front=ext_front,
+                   ext_rear=ext_rear)
+    return sensors
+
+
+@pytest.mark.parametrize("pitch_deg,bend_deg,ext_front,ext_rear,stops", [
+    (50.0, 0.0, 0.0, 0.0, False),    # straight and retracted: tips nose up at 71.6 deg
+    (-50.0, 0.0, 0.0, 0.0, False),
+    (60.0, 0.0, 0.0, 0.0, True),     # past 71.6 - 10 (margin) - 5 (guard)
+    (-60.0, 0.0, 0.0, 0.0, True),
+    (30.0, 90.0, 0.2, 0.0, True),    # the front raised and extended, the rear in: tips back at 40.6 deg
+    (-30.0, -90.0, 0.2, 0.0, True),  # the front bent down and extended: tips forward at 15.3 deg
+    (30.0, 90.0, 0.2, 0.2, False),   # the rear out as the counterweight: 48.8 deg
+])
+def test_the_pitch_guard_stops_short_of_the_tipping_limit_of_the_frame_as_it_is(pitch_deg, bend_deg, ext_front,
+                                                                                 ext_rear, stops):
+    scenario = scenario_from_dict({"name": "guard", "end_time": 1.0, "goal_x": 5.0, "speed": 0.3,
+                                   "terrain": {"friction": 0.5, "obstacles": []}}, source="test")
+    settings = load_settings(scenario.params, scenario.speed)
+    sensors = level_sensors(settings, math.radians(pitch_deg), math.radians(bend_deg), ext_front, ext_rear)
+    mode = Controller(settings).step(0.0, sensors)["mode"]
+    assert (MODES[mode] == "emergency_stop") == stops, MODES[mode]
 
 
 TARGETS = [

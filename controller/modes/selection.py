@@ -4,6 +4,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from interface.vehicle import TIPPING_MARGIN, tipping_pitch
+
 from ..drives import Task
 from ..estimates import Estimate
 from ..settings import Settings
@@ -27,11 +29,12 @@ class Selection:
 def select(settings: Settings, selection: Selection, mode: int, time_in_stage: float, middle_x: float,
            sensors: Sensors, estimates: tuple[Estimate, Estimate, Estimate]) -> Switch | None:
     """Step 2 of the control step: the mode to switch to, or None to stay. From any mode: roll
-    beyond the limit, or a stage that has not ended within stage_timeout, is the emergency stop.
+    beyond the limit, pitch close to tipping (tipping), or a stage that has not ended within
+    stage_timeout, is the emergency stop.
     From nominal: the obstacle mode the estimates ask for, confirmed."""
     th = settings.thresholds
-    if mode != EMERGENCY_STOP and max(abs(sensors["incl_front_roll"]),
-                                      abs(sensors["incl_rear_roll"])) > th["roll_limit"]:
+    if mode != EMERGENCY_STOP and (max(abs(sensors["incl_front_roll"]), abs(sensors["incl_rear_roll"]))
+                                   > th["roll_limit"] or tipping(settings, sensors)):
         return EMERGENCY
     if mode == EMERGENCY_STOP:
         return None
@@ -46,6 +49,18 @@ def select(settings: Settings, selection: Selection, mode: int, time_in_stage: f
     if wanted != NOMINAL and selection.count >= settings.confirm_samples:
         return Switch(wanted, obstacle_found(wanted, selection.edge_seen_x, middle_x, e1, e2))
     return None
+
+
+def tipping(settings: Settings, sensors: Sensors) -> bool:
+    """The pitch guard: the middle module's pitch (the rear inclinometer) within tip_guard of the
+    tipping limit of the frame's measured configuration -- its static tipping angle
+    (interface.vehicle.tipping_pitch) less TIPPING_MARGIN, in the direction it leans."""
+    v = settings.vehicle
+    nose_up, nose_down = tipping_pitch({"axle_spacing": v.axle_spacing, "wheel_radius": v.wheel_radius},
+                                       sensors["bend_angle"], sensors["ext_front"], sensors["ext_rear"])
+    pitch = sensors["incl_rear_pitch"]
+    limit = (nose_up if pitch > 0 else nose_down) - TIPPING_MARGIN
+    return abs(pitch) > limit - settings.thresholds["tip_guard"]
 
 
 def classify(settings: Settings, e1: Estimate, e2: Estimate, width: float) -> int:
