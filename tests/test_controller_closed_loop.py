@@ -114,6 +114,17 @@ def test_a_10_m_trench_too_narrow_to_climb_out_of_is_an_emergency_stop_short_of_
           "emergency_stop")
 
 
+# -- ramps (issue 10) ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("rise", [0.5359, -0.5359], ids=["up", "down"])
+def test_a_15_deg_ramp_is_driven_in_nominal_mode_at_friction_03(rise):
+    # 2 m along x: rangefinder 2's heights on the slope (0.05 m ahead of its foot, 0.27 m on it)
+    # exceed the step and depression thresholds; the climb and the descent took it for a step and a
+    # drop and ended in a timeout and an emergency stop
+    result = closed_loop({"type": "ramp", "x": OBSTACLE_X, "length": 2.0, "rise": rise}, friction=0.3, end_time=40.0)
+    check(result, "completed")
+    assert result["modes_visited"] == ["nominal"]
+
+
 def level_sensors(settings, pitch: float, bend: float = 0.0, ext_front: float = 0.0, ext_rear: float = 0.0) -> dict:
     """The sensors of a still vehicle in this configuration, its middle module pitched by `pitch`,
     every beam reading the range it has on level ground."""

@@ -121,7 +121,7 @@ def test_settings_scale_with_the_vehicle():
     assert s.period == 0.01 and s.cruise_speed == 0.25
     assert s.thresholds["step"] == pytest.approx(R / 4)
     assert s.thresholds["depression"] == pytest.approx(-R / 2)
-    assert s.thresholds["stop_height"] == pytest.approx(0.56)
+    assert s.thresholds["stop_height"] == pytest.approx(0.565)  # the paper's 560 mm and 5 mm for the estimate
     assert s.vehicle.spacing_max == pytest.approx(0.8)
     big = load_vehicle(overrides={"vehicle": {"wheel_radius": 0.3}}, overrides_source="test")
     assert load_settings(big, 0.3).thresholds["step"] == pytest.approx(0.075)

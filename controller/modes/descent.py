@@ -14,7 +14,7 @@ from ..drives import Task
 from ..settings import Settings
 from ..stage import (BRAKED, DITCH_CROSSING, EMERGENCY, STEP_CLIMB, Context, DitchObstacle, DropObstacle, Sensors, Stage,
                      StepObstacle, Switch, counterweight, ended)
-from .selection import classify_here
+from .selection import classify_here, widest_ditch
 
 
 @dataclass
@@ -69,7 +69,7 @@ def trench_watch(c: Context, sensors: Sensors) -> Switch | None:
     if o.far_x is None and watched(e1.hit and beyond and e1.H > -o.depth + th["trench_wall"], c.memory.wall,
                                    c.settings):
         o.far_x = c.middle_x + e1.x
-    if o.far_x is not None and c.v.spacing_max < o.far_x - o.edge_x < narrowest_trench(c.settings, o):
+    if o.far_x is not None and widest_ditch(c.settings) < o.far_x - o.edge_x < narrowest_trench(c.settings, o):
         return EMERGENCY   # (a narrower one is a ditch: approach_watch's test takes it as its beam climbs the wall)
     return None
 

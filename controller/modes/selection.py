@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from interface.vehicle import TIPPING_MARGIN, tipping_pitch
 
@@ -16,14 +16,49 @@ from ..stage import (DITCH_CROSSING, EMERGENCY, EMERGENCY_STOP, NOMINAL, STAY, S
 @dataclass
 class Selection:
     """What the selection keeps between periods: the mode the estimates ask for and for how many
-    periods in a row (a switch needs confirm_samples), and where rangefinder 2 last saw level
-    ground (the near edge of a depression)."""
+    periods in a row (a switch needs confirm_samples), where rangefinder 2 last saw level
+    ground (the near edge of a depression), and the terrain rangefinder 2 has swept ahead of the
+    front wheels (track_terrain)."""
     candidate: int = NOMINAL
     count: int = 0
     edge_seen_x: float | None = None
+    terrain: list[tuple[float, float]] = field(default_factory=list)   # beam 2's hit points (x, height) [m]
+    height: float = 0.0               # the middle axle's height, dead-reckoned from the odometry and its pitch [m]
+    travelled: float | None = None    # the odometry at the last period
 
     def reset(self) -> None:
         self.candidate, self.count = NOMINAL, 0
+
+
+def track_terrain(settings: Settings, selection: Selection, middle_x: float, sensors: Sensors, e2: Estimate) -> None:
+    """The profile rangefinder 2 sweeps ahead of the front wheels, every period, in every mode: its
+    hit points in the odometry's frame, heights counted from a datum that the middle axle carries
+    along by its travel and pitch. Points closer together than terrain_spacing are not kept (a
+    slope between them would be noise); points the front wheels have passed are dropped."""
+    if selection.travelled is not None:
+        selection.height += (middle_x - selection.travelled) * math.sin(sensors["incl_rear_pitch"])
+    selection.travelled = middle_x
+    terrain, spacing = selection.terrain, settings.thresholds["terrain_spacing"]
+    front_x = middle_x + (settings.vehicle.axle_spacing + sensors["ext_front"]) * math.cos(sensors["incl_front_pitch"])
+    while terrain and terrain[0][0] < front_x:
+        terrain.pop(0)
+    if not e2.hit:
+        return
+    point = (middle_x + e2.x, selection.height + e2.H)
+    if not terrain or math.hypot(point[0] - terrain[-1][0], point[1] - terrain[-1][1]) >= spacing:
+        terrain.append(point)
+
+
+def drivable_ahead(settings: Settings, selection: Selection) -> bool:
+    """The terrain between the front wheels and rangefinder 2's hit point rises and falls nowhere
+    steeper than the steepest ramp the vehicle drives (ramp_max): level ground or a ramp, not the
+    wall of a step nor the edge of a drop, where the hit point stays put while its height changes
+    or jumps ahead and down. A ramp's heights (formula (1), in the world's vertical) exceed the
+    step and depression thresholds; it is driven in nominal mode all the same."""
+    steepest = math.tan(settings.thresholds["ramp_max"])
+    terrain = selection.terrain
+    return len(terrain) >= 2 and all(abs(z1 - z0) <= steepest * abs(x1 - x0)
+                                     for (x0, z0), (x1, z1) in zip(terrain, terrain[1:]))
 
 
 def select(settings: Settings, selection: Selection, mode: int, time_in_stage: float, middle_x: float,
@@ -31,8 +66,10 @@ def select(settings: Settings, selection: Selection, mode: int, time_in_stage: f
     """Step 2 of the control step: the mode to switch to, or None to stay. From any mode: roll
     beyond the limit, pitch close to tipping (tipping), or a stage that has not ended within
     stage_timeout, is the emergency stop.
-    From nominal: the obstacle mode the estimates ask for, confirmed."""
+    From nominal: the obstacle mode the estimates ask for, confirmed, unless the terrain ahead is
+    drivable (drivable_ahead: a ramp)."""
     th = settings.thresholds
+    track_terrain(settings, selection, middle_x, sensors, estimates[1])
     if mode != EMERGENCY_STOP and (max(abs(sensors["incl_front_roll"]), abs(sensors["incl_rear_roll"]))
                                    > th["roll_limit"] or tipping(settings, sensors)):
         return EMERGENCY
@@ -41,9 +78,11 @@ def select(settings: Settings, selection: Selection, mode: int, time_in_stage: f
     if mode != NOMINAL:
         return EMERGENCY if time_in_stage > settings.stage_timeout else None   # a stage that cannot finish
     e1, e2, _ = estimates
-    if e2.hit and abs(e2.H) <= th["ground"]:
+    drivable = drivable_ahead(settings, selection)
+    if e2.hit and (abs(e2.H) <= th["ground"] or drivable):
         selection.edge_seen_x = middle_x + e2.x
-    wanted = classify(settings, e1, e2, ditch_width(settings, selection.edge_seen_x, middle_x, e1))
+    wanted = NOMINAL if drivable else classify(settings, e1, e2,
+                                               ditch_width(settings, selection.edge_seen_x, middle_x, e1))
     selection.count = selection.count + 1 if wanted == selection.candidate else 1
     selection.candidate = wanted
     if wanted != NOMINAL and selection.count >= settings.confirm_samples:
@@ -76,10 +115,19 @@ def classify(settings: Settings, e1: Estimate, e2: Estimate, width: float) -> in
     if H2 > th["step"]:
         return EMERGENCY_STOP if H2 > th["stop_height"] else STEP_CLIMB
     if H2 < th["depression"]:
-        if e1.hit and e1.H - H2 > th["wall"] and width <= settings.vehicle.spacing_max:
+        if e1.hit and e1.H - H2 > th["wall"] and width <= widest_ditch(settings):
             return DITCH_CROSSING
         return EMERGENCY_STOP if -H2 > th["stop_height"] else STEP_DESCENT
     return NOMINAL
+
+
+def widest_ditch(settings: Settings) -> float:
+    """The widest gap the frame bridges: the front axle fully extended ahead of the middle one at
+    the near edge, its wheel's rim carries it over the last half radius (docs/envelope.md: 0.9 m
+    bridged, scripted), and a little more for the width's estimate (a 0.90 m ditch measures
+    0.901: the near edge is where rangefinder 2 last saw level ground, a sample before it)."""
+    v = settings.vehicle
+    return v.spacing_max + 0.6 * v.wheel_radius
 
 
 def ditch_width(settings: Settings, edge_seen_x: float | None, middle_x: float, e1: Estimate) -> float:
@@ -107,8 +155,13 @@ def obstacle_found(mode: int, edge_seen_x: float | None, middle_x: float, e1: Es
 
 
 def nominal(c: Context, sensors: Sensors):
-    """Modules retracted, bend joint, front and middle wheels passive; the rear wheels drive."""
-    return Task(wheels={"rear": c.settings.cruise_speed}), STAY
+    """Modules retracted, bend joint, front and middle wheels passive; the rear wheels drive. On a
+    slope (either module pitched beyond the level tolerance) all six drive: on a 15 deg ramp at
+    friction 0.3 the rear pair alone has a third of the traction it needs (docs/envelope.md)."""
+    speed, level = c.settings.cruise_speed, c.settings.tolerances["level"]
+    if max(abs(sensors["incl_rear_pitch"]), abs(sensors["incl_front_pitch"])) > level:
+        return Task(wheels={"front": speed, "middle": speed, "rear": speed}), STAY
+    return Task(wheels={"rear": speed}), STAY
 
 
 STAGES = (Stage(nominal),)
