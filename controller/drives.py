@@ -36,6 +36,7 @@ class Task:
     front_anchor: bool = True          # formula (3): the front wheels keep their speed while the front slides
     rear_speedup: float = 0.0          # pos 3: rear wheel task raised by this times |bend rate| [1]
     wheel_acceleration: float | None = None   # [m/s^2] ramp of the wheel speed tasks; None: speeds.acceleration
+    wheels_afresh: bool = False        # the wheel regulators' integrals cleared: what they held was the last task's
 
 
 def corrected_wheel_speeds(omega0: Mapping[str, float], v_front: float, v_rear: float, r: float,
@@ -123,6 +124,8 @@ class Drives:
         for group in GROUPS:
             for i in GROUP_WHEELS[group]:
                 pid = self.wheel_pids[i]
+                if task.wheels_afresh:
+                    pid.reset()
                 if task.wheels.get(group) is None:
                     pid.reset()
                     commands[WHEEL_TORQUES[i]] = 0.0

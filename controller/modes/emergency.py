@@ -16,6 +16,7 @@ class Frame:
     bend: float
     front: float
     rear: float
+    first: bool = True       # the stage's first period
 
 
 def where_it_is(c: Context, sensors: Sensors) -> Frame:
@@ -24,10 +25,12 @@ def where_it_is(c: Context, sensors: Sensors) -> Frame:
 
 def halt(c: Context, sensors: Sensors):
     """Stop: every wheel held, the wheel speed tasks brought to zero at the stop deceleration, the
-    frame held where it is."""
+    frame held where it is. The wheel regulators start afresh: an integral that drove a wheel
+    against a load (or a wheel that could not follow) would keep it pushing after the stop."""
     m = c.memory
     task = Task(wheels=dict(HELD), bend=m.bend, bend_rate=c.settings.speeds["land_rate"], ext_front=m.front,
-                ext_rear=m.rear, wheel_acceleration=c.settings.speeds["stop_deceleration"])
+                ext_rear=m.rear, wheel_acceleration=c.settings.speeds["stop_deceleration"], wheels_afresh=m.first)
+    m.first = False
     still = max(abs(wheel_group_speed(sensors, g)) for g in ("front", "middle", "rear"))
     return task, ended(still * c.v.wheel_radius < c.settings.tolerances["still_speed"])
 
