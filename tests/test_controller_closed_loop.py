@@ -17,10 +17,11 @@ OBSTACLE_X = 2.0
 
 
 def closed_loop(obstacle: dict, friction: float, end_time: float = 60.0, algorithm: str = "gauss-seidel",
-                latency: float = 0.0) -> dict:
-    far = obstacle["x"] + obstacle.get("width", 0.0)
+                latency: float = 0.0, more: list[dict] = ()) -> dict:
+    """One run over `obstacle` (and `more` after it) until it ends; the goal 1.5 m past the last."""
+    far = max(o["x"] + o.get("width", o.get("length", 0.0)) for o in [obstacle, *more])
     scenario = scenario_from_dict({"name": "closed_loop", "end_time": end_time, "goal_x": far + 1.5, "speed": 0.3,
-                                   "terrain": {"friction": friction, "obstacles": [obstacle]},
+                                   "terrain": {"friction": friction, "obstacles": [obstacle, *more]},
                                    "sensors": {"latency": latency}}, source="test")
     settings = load_settings(scenario.params, scenario.speed)
     ctrl = Controller(settings)
@@ -123,6 +124,15 @@ def test_a_15_deg_ramp_is_driven_in_nominal_mode_at_friction_03(rise):
     result = closed_loop({"type": "ramp", "x": OBSTACLE_X, "length": 2.0, "rise": rise}, friction=0.3, end_time=40.0)
     check(result, "completed")
     assert result["modes_visited"] == ["nominal"]
+
+
+def test_a_drop_close_behind_a_ditch_is_descended():
+    # a 0.5 m x 0.6 m ditch, 1.2 m of level ground (the retracted vehicle's length), a 0.35 m drop:
+    # the descent took the ditch's near edge for the drop's (the selection kept its edge only in
+    # nominal), and its counterweight, pushed out, put the rear wheels back into the ditch
+    result = closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.6, "width": 0.5}, friction=0.5,
+                         end_time=70.0, more=[{"type": "descent", "x": OBSTACLE_X + 1.7, "depth": 0.35}])
+    check(result, "completed")
 
 
 def level_sensors(settings, pitch: float, bend: float = 0.0, ext_front: float = 0.0, ext_rear: float = 0.0) -> dict:

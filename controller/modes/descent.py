@@ -75,10 +75,17 @@ def trench_watch(c: Context, sensors: Sensors) -> Switch | None:
 
 
 def descent_counterweight(c: Context, sensors: Sensors):
+    """The rear module extends fully (the counterweight), its wheels held where they stand while
+    the front and middle wheels roll forward by the extension's rate: the rear wheels may stand
+    just past a gap the vehicle has crossed (a ditch 1.2 m before the drop: pushed back, they
+    fell into it and the vehicle tipped over backwards)."""
     switch = approach_watch(c, sensors)
     if switch is not None:
         return None, switch
-    return counterweight(c, sensors)
+    v, rate = c.v, max(sensors["ext_rear_rate"], 0.0) + c.settings.speeds["creep"]
+    task = Task(wheels={"front": rate, "middle": rate, "rear": rate}, bend=-sensors["incl_rear_pitch"],
+                bend_rate=c.settings.speeds["lift_rate"], ext_rear=v.extension_max)
+    return task, ended(c.extension_settled("rear", v.extension_max, sensors))
 
 
 def to_edge(c: Context, sensors: Sensors):

@@ -34,7 +34,9 @@ def track_terrain(settings: Settings, selection: Selection, middle_x: float, sen
     """The profile rangefinder 2 sweeps ahead of the front wheels, every period, in every mode: its
     hit points in the odometry's frame, heights counted from a datum that the middle axle carries
     along by its travel and pitch. Points closer together than terrain_spacing are not kept (a
-    slope between them would be noise); points the front wheels have passed are dropped."""
+    slope between them would be noise); points the front wheels have passed are dropped. Where
+    it last saw level ground is the near edge of a depression (kept in every mode: the descent
+    after a ditch crossing once took the ditch's edge for the drop's)."""
     if selection.travelled is not None:
         selection.height += (middle_x - selection.travelled) * math.sin(sensors["incl_rear_pitch"])
     selection.travelled = middle_x
@@ -44,6 +46,8 @@ def track_terrain(settings: Settings, selection: Selection, middle_x: float, sen
         terrain.pop(0)
     if not e2.hit:
         return
+    if abs(e2.H) <= settings.thresholds["ground"]:   # kept in every mode: a drop can follow a maneuver
+        selection.edge_seen_x = middle_x + e2.x
     point = (middle_x + e2.x, selection.height + e2.H)
     if not terrain or math.hypot(point[0] - terrain[-1][0], point[1] - terrain[-1][1]) >= spacing:
         terrain.append(point)
@@ -79,7 +83,7 @@ def select(settings: Settings, selection: Selection, mode: int, time_in_stage: f
         return EMERGENCY if time_in_stage > settings.stage_timeout else None   # a stage that cannot finish
     e1, e2, _ = estimates
     drivable = drivable_ahead(settings, selection)
-    if e2.hit and (abs(e2.H) <= th["ground"] or drivable):
+    if e2.hit and drivable:
         selection.edge_seen_x = middle_x + e2.x
     wanted = NOMINAL if drivable else classify(settings, e1, e2,
                                                ditch_width(settings, selection.edge_seen_x, middle_x, e1))
