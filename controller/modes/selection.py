@@ -127,11 +127,13 @@ def classify(settings: Settings, e1: Estimate, e2: Estimate, width: float) -> in
 
 def widest_ditch(settings: Settings) -> float:
     """The widest gap the frame bridges: the front axle fully extended ahead of the middle one at
-    the near edge, its wheel's rim carries it over the last half radius (docs/envelope.md: 0.9 m
-    bridged, scripted), and a little more for the width's estimate (a 0.90 m ditch measures
-    0.901: the near edge is where rangefinder 2 last saw level ground, a sample before it)."""
+    the near edge, and a quarter of a wheel radius of its rim for the width's estimate (a 0.80 m
+    ditch measures 0.801: the near edge is where rangefinder 2 last saw level ground, a sample
+    before it). docs/envelope.md bridges 0.9 m with scripted maneuvers; this controller crossed a
+    0.9 m x 0.6 m ditch at friction 0.3 only (at 0.5 and 0.7 the front wheels stalled on the far
+    corner with the middle wheels hanging: a timeout, an emergency stop past the edge)."""
     v = settings.vehicle
-    return v.spacing_max + 0.6 * v.wheel_radius
+    return v.spacing_max + v.wheel_radius / 4
 
 
 def ditch_width(settings: Settings, edge_seen_x: float | None, middle_x: float, e1: Estimate) -> float:
