@@ -30,11 +30,13 @@ class Task:
     bend: float | None = None          # bend angle goal [rad]; None: passive
     bend_rate: float = 0.0             # [rad/s] the goal is approached at this rate
     bend_gain: float = 1.0             # scale of the bend regulator's gains (the descent drops it tenfold)
+    bend_torque: float = 0.0           # [N m] fed forward on the bend regulator (a load known from the geometry)
     ext_front: float = 0.0             # extension goals [m]
     ext_rear: float = 0.0
     front_anchor: bool = True          # formula (3): the front wheels keep their speed while the front slides
     rear_speedup: float = 0.0          # pos 3: rear wheel task raised by this times |bend rate| [1]
     wheel_acceleration: float | None = None   # [m/s^2] ramp of the wheel speed tasks; None: speeds.acceleration
+    wheels_afresh: bool = False        # the wheel regulators' integrals cleared: what they held was the last task's
 
 
 def corrected_wheel_speeds(omega0: Mapping[str, float], v_front: float, v_rear: float, r: float,
@@ -97,9 +99,9 @@ class Drives:
                 self.bend_active = True
             goal = min(max(task.bend, v.bend_min), v.bend_max)
             self.bend_ramp.toward(goal, task.bend_rate)
-            commands["torque_bend"] = self.bend_pid.step(self.bend_ramp.value - sensors["bend_angle"],
-                                                         self.bend_ramp.rate - sensors["bend_rate"],
-                                                         gain_scale=task.bend_gain)
+            torque = self.bend_pid.step(self.bend_ramp.value - sensors["bend_angle"],
+                                        self.bend_ramp.rate - sensors["bend_rate"], gain_scale=task.bend_gain)
+            commands["torque_bend"] = min(max(torque + task.bend_torque, -v.bend_torque_max), v.bend_torque_max)
 
         # Wheels: ground speed tasks ramped, corrected by formula (3) for the modules' sliding.
         omega0 = {}
@@ -122,6 +124,8 @@ class Drives:
         for group in GROUPS:
             for i in GROUP_WHEELS[group]:
                 pid = self.wheel_pids[i]
+                if task.wheels_afresh:
+                    pid.reset()
                 if task.wheels.get(group) is None:
                     pid.reset()
                     commands[WHEEL_TORQUES[i]] = 0.0
