@@ -2,6 +2,7 @@
 set points, the wheel speed correction of formula (3), the errors, the PID regulators."""
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -35,6 +36,9 @@ class Task:
     front_anchor: bool = True          # formula (3): the front wheels keep their speed while the front slides
     rear_speedup: float = 0.0          # pos 3: rear wheel task raised by this times |bend rate| [1]
     wheel_acceleration: float | None = None   # [m/s^2] ramp of the wheel speed tasks; None: speeds.acceleration
+    extension_rate: float | None = None       # [m/s] ramp of the extension tasks; None: speeds.extension_rate
+    front_carried: bool = False        # the front wheels are off the ground: the frame carries the front module
+    rear_carried: bool = False         # the bend lifts the rear module (the front wheels on the ground ahead)
 
 
 def corrected_wheel_speeds(omega0: Mapping[str, float], v_front: float, v_rear: float, r: float,
@@ -66,6 +70,10 @@ class Drives:
         self.bend_ramp = Ramp(0.0, s.period)
         self.ext_ramps = {"front": Ramp(0.0, s.period), "rear": Ramp(0.0, s.period)}
         self.bend_active = False
+        # the weights the drives carry, fed forward while a task says so [N, N m]; when one ends,
+        # its last value goes into its regulator's integral, so that the drive's output does not
+        # jump while the load is still there (an emergency stop with the front raised)
+        self.carried = {"front": 0.0, "rear": 0.0}
         self.started = False
 
     def step(self, task: Task, sensors: Mapping[str, float]) -> dict[str, float]:
@@ -78,12 +86,23 @@ class Drives:
             self.started = True
         commands: dict[str, float] = {}
 
-        # Extensions: position regulators, the derivative from the measured rate.
+        # The weights the frame carries, fed forward (the regulators alone took their integral's
+        # time to pick them up, and lagged the climb's extension and lift by a second or two):
+        # the front module's along its axis on the front extension, the rear module's about the
+        # middle axle on the bend (the masses sit at the axles, as in the plant).
+        weight = v.outer_mass * v.gravity
+        front = self.feedforward("front", task.front_carried, weight * math.sin(sensors["incl_front_pitch"]),
+                                 self.ext_pids["front"])
+        rear = self.feedforward("rear", task.rear_carried and task.bend is not None,
+                                weight * (v.axle_spacing + sensors["ext_rear"]) * math.cos(sensors["incl_rear_pitch"]),
+                                self.bend_pid)
+        ahead = {"front": front, "rear": 0.0}
         for side, goal in (("front", task.ext_front), ("rear", task.ext_rear)):
             ramp = self.ext_ramps[side]
-            ramp.toward(min(max(goal, 0.0), v.extension_max), s.speeds["extension_rate"])
+            ramp.toward(min(max(goal, 0.0), v.extension_max), task.extension_rate or s.speeds["extension_rate"])
             position, rate = sensors[f"ext_{side}"], sensors[f"ext_{side}_rate"]
-            commands[f"force_ext_{side}"] = self.ext_pids[side].step(ramp.value - position, ramp.rate - rate)
+            force = self.ext_pids[side].step(ramp.value - position, ramp.rate - rate) + ahead[side]
+            commands[f"force_ext_{side}"] = min(max(force, -v.extension_force_max), v.extension_force_max)
 
         # Bend: a position regulator, or passive (no torque).
         if task.bend is None:
@@ -97,9 +116,9 @@ class Drives:
                 self.bend_active = True
             goal = min(max(task.bend, v.bend_min), v.bend_max)
             self.bend_ramp.toward(goal, task.bend_rate)
-            commands["torque_bend"] = self.bend_pid.step(self.bend_ramp.value - sensors["bend_angle"],
-                                                         self.bend_ramp.rate - sensors["bend_rate"],
-                                                         gain_scale=task.bend_gain)
+            torque = self.bend_pid.step(self.bend_ramp.value - sensors["bend_angle"],
+                                        self.bend_ramp.rate - sensors["bend_rate"], gain_scale=task.bend_gain) + rear
+            commands["torque_bend"] = min(max(torque, -v.bend_torque_max), v.bend_torque_max)
 
         # Wheels: ground speed tasks ramped, corrected by formula (3) for the modules' sliding.
         omega0 = {}
@@ -130,3 +149,14 @@ class Drives:
                     torque = pid.step(omega[group] - sensors[WHEEL_SPEEDS[i]]) + ahead
                     commands[WHEEL_TORQUES[i]] = min(max(torque, -v.wheel_torque_max), v.wheel_torque_max)
         return {name: commands[name] for name in COMMAND_NAMES}
+
+    def feedforward(self, load: str, active: bool, value: float, pid: PID) -> float:
+        """The carried load's feedforward this period: `value` while `active`; at its end, the
+        last value is handed to `pid`'s integral."""
+        if not active:
+            if self.carried[load]:
+                pid.take_over(self.carried[load])
+            self.carried[load] = 0.0
+            return 0.0
+        self.carried[load] = value
+        return value

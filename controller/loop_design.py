@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 from scipy import signal
 
-from interface.vehicle import vehicle_mass, wheel_spin_inertia
+from interface.vehicle import outer_module_mass, vehicle_mass, wheel_spin_inertia
 
 from .settings import Gains
 
@@ -72,10 +72,10 @@ def plant_models(params: Mapping[str, Mapping[str, Any]]) -> dict[str, list[Plan
     """The design model of each loop first (the one with the least inertia the loop must stay
     stable on: the fastest), then the others it is checked on."""
     v = params["vehicle"]
-    r, mw, mm = v["wheel_radius"], v["wheel_mass"], v["module_mass"]
+    r, mm = v["wheel_radius"], v["module_mass"]
     total, spin = vehicle_mass(v), wheel_spin_inertia(v)
     module_pitch = mm * (v["module_length"] ** 2 + v["module_height"] ** 2) / 12.0
-    outer = mm + 2 * mw                      # an outer module with its wheels
+    outer = outer_module_mass(v)
     bend = outer * v["axle_spacing"] ** 2 + module_pitch
     bend_extended = outer * (v["axle_spacing"] + v["extension_max"]) ** 2 + module_pitch
     gripping = PlantModel("wheel with its share of the vehicle", spin + total / 6 * r ** 2, v["wheel_damping"], False)

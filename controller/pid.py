@@ -16,6 +16,13 @@ class PID:
     def reset(self) -> None:
         self.integral = 0.0
 
+    def take_over(self, force: float) -> None:
+        """The integral takes on `force` (a feedforward that ends, or, negative, one that starts),
+        so the output does not jump."""
+        if self.gains.ki > 0:
+            bound = self.limit / self.gains.ki
+            self.integral = min(max(self.integral + force / self.gains.ki, -bound), bound)
+
     def step(self, error: float, error_rate: float = 0.0, gain_scale: float = 1.0) -> float:
         kp, ki, kd = (gain_scale * g for g in (self.gains.kp, self.gains.ki, self.gains.kd))
         unsaturated = kp * error + ki * self.integral + kd * error_rate

@@ -9,7 +9,7 @@ from typing import Any
 
 from interface.config import ConfigError, check_range, load_toml, merge_overrides
 from interface.resources import data_file
-from interface.vehicle import vehicle_mass, wheel_spin_inertia
+from interface.vehicle import outer_module_mass, vehicle_mass, wheel_spin_inertia
 
 DEFAULT_SETTINGS = data_file("controllers", "situational.toml")
 
@@ -36,6 +36,8 @@ class Vehicle:
     module_length: float    # frame body of a module, centred on its axle
     module_height: float
     mass: float             # the whole vehicle [kg]
+    outer_mass: float       # an outer module with its wheels [kg]
+    gravity: float          # [m/s^2]
     wheel_inertia: float    # a wheel's spin inertia [kg m^2]
 
     @property
@@ -124,7 +126,8 @@ def _vehicle(params: Mapping[str, Mapping[str, Any]]) -> Vehicle:
         rangefinders=tuple(Rangefinder(s[f"range_{i}_mount_x"], math.radians(s[f"range_{i}_angle_deg"]))
                            for i in (1, 2, 3)),
         module_length=v["module_length"], module_height=v["module_height"],
-        mass=vehicle_mass(v), wheel_inertia=wheel_spin_inertia(v))
+        mass=vehicle_mass(v), outer_mass=outer_module_mass(v), gravity=params["solver"]["gravity"],
+        wheel_inertia=wheel_spin_inertia(v))
 
 
 def _scaled(table: Mapping[str, float], r: float) -> dict[str, float]:

@@ -52,6 +52,11 @@ def vehicle_mass(vehicle: Mapping[str, Any]) -> float:
     return 3 * vehicle["module_mass"] + 6 * vehicle["wheel_mass"]
 
 
+def outer_module_mass(vehicle: Mapping[str, Any]) -> float:
+    """An outer (front or rear) module with its two wheels [kg]: what its extension drive moves."""
+    return vehicle["module_mass"] + 2 * vehicle["wheel_mass"]
+
+
 def wheel_spin_inertia(vehicle: Mapping[str, Any]) -> float:
     """A wheel's inertia about its axle [kg m^2]: a uniform disc."""
     return 0.5 * vehicle["wheel_mass"] * vehicle["wheel_radius"] ** 2

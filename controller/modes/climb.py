@@ -1,14 +1,23 @@
 """Step climb (paper, Fig. 5 pos 1-5). Stages:
-  0 rear extended (counterweight), 1 front raised until the top is seen (pos 2), 2 front extended,
-  3 approach, 4 front set down, middle lifted (pos 3), 5 middle over the edge (pos 4),
-  6 rear pulled up (pos 5)."""
+  0 rear extended (counterweight), 1 front raised until the top is seen (pos 2), 2 approach with
+  the front extending, 3 front set down, middle lifted (pos 3), 4 middle over the edge (pos 4),
+  5 rear pulled up (pos 5).
+
+The climb's speeds are its own ([climb] in the settings): faster than the other modes' (the
+drives have the torque and force for it, and the loops, designed for 30 ms of delay, follow)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from ..drives import Task
 from ..stage import BRAKED, EMERGENCY, STAY, NEXT_STAGE, Context, Sensors, Stage, counterweight, ended
+
+
+def climb_counterweight(c: Context, sensors: Sensors):
+    """The counterweight (stage.counterweight), at the climb's extension rate."""
+    task, next_ = counterweight(c, sensors)
+    return replace(task, extension_rate=c.settings.climb["extension_rate"]), next_
 
 
 @dataclass
@@ -42,8 +51,8 @@ def lift_front(c: Context, sensors: Sensors):
         # The middle module need not be level: a climb can start at the bottom of a descent.
         m.bend = min(m.goal - sensors["incl_rear_pitch"], cl["lift_max"])
     bend = m.bend if m.bend is not None else cl["lift_max"]
-    task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=bend, bend_rate=c.settings.speeds["lift_rate"],
-                ext_rear=c.v.extension_max)
+    task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=bend, bend_rate=cl["lift_rate"],
+                ext_rear=c.v.extension_max, extension_rate=cl["extension_rate"], front_carried=True)
     if sensors["bend_angle"] >= cl["lift_max"] - c.settings.tolerances["angle"] and m.goal is None:
         return None, EMERGENCY          # raised as far as allowed and the top is still not seen
     if m.goal is not None and sensors["bend_angle"] >= bend - c.settings.tolerances["angle"]:
@@ -52,24 +61,19 @@ def lift_front(c: Context, sensors: Sensors):
     return task, STAY
 
 
-def extend_front(c: Context, sensors: Sensors):
-    """Pos 2, continued: the raised front module extends (the front wheels reach further)."""
-    emax = c.v.extension_max
-    task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=c.obstacle.lift,
-                bend_rate=c.settings.speeds["lift_rate"], ext_front=emax, ext_rear=emax, front_anchor=False)
-    return task, ended(c.extension_settled("front", emax, sensors))
-
-
 def approach(c: Context, sensors: Sensors):
-    """Drive on with the front raised until the front wheels, set down, would land the
-    landing margin beyond the edge."""
-    o, emax = c.obstacle, c.v.extension_max
+    """Pos 2, continued: drive on with the front raised while it extends (its wheels, clear of the
+    top, reach further over it), until the front wheels, set down, would land the landing margin
+    beyond the edge, with the front fully extended. The middle wheels carry most of the weight
+    now: they drive too; the front wheels roll out with their module (formula (3))."""
+    o, cl, emax = c.obstacle, c.settings.climb, c.v.extension_max
     reach = c.front_length(sensors)
     landing = reach * math.cos(math.asin(min(1.0, o.height / reach)))
-    creep = c.settings.speeds["creep"]   # the middle wheels carry most of the weight now: they drive too
-    task = Task(wheels={"middle": creep, "rear": creep}, bend=o.lift, bend_rate=c.settings.speeds["lift_rate"],
-                ext_front=emax, ext_rear=emax)
-    return task, ended(c.middle_x + landing - o.wall_x >= c.settings.climb["landing_margin"])
+    task = Task(wheels={"middle": cl["creep"], "rear": cl["creep"]}, bend=o.lift, bend_rate=cl["lift_rate"],
+                ext_front=emax, ext_rear=emax, front_anchor=False, extension_rate=cl["extension_rate"],
+                front_carried=True)
+    far_enough = c.middle_x + landing - o.wall_x >= cl["landing_margin"]
+    return task, ended(far_enough and c.extension_settled("front", emax, sensors))
 
 
 @dataclass
@@ -85,8 +89,8 @@ def land_front(c: Context, sensors: Sensors):
     module's pitch when the stage began: a climb out of a trench starts pitched down, its rear
     wheels still up on the near side."""
     o, cl, tol, emax = c.obstacle, c.settings.climb, c.settings.tolerances, c.v.extension_max
-    task = Task(wheels={"rear": BRAKED}, bend=c.v.bend_min, bend_rate=c.settings.speeds["land_rate"],
-                ext_front=emax, ext_rear=emax, rear_speedup=cl["straighten_speedup"])
+    task = Task(wheels={"rear": BRAKED}, bend=c.v.bend_min, bend_rate=cl["land_rate"],
+                ext_front=emax, ext_rear=emax, rear_speedup=cl["straighten_speedup"], front_carried=True)
     if sensors["incl_front_pitch"] > cl["front_level"]:
         return task, STAY
     risen = math.asin(min(1.0, o.height / c.rear_length(sensors)))
@@ -100,8 +104,8 @@ def middle_over_edge(c: Context, sensors: Sensors):
     wheels ride just above the top), until the middle axle is past the edge."""
     o, cl, emax = c.obstacle, c.settings.climb, c.v.extension_max
     bend = cl["front_level"] - sensors["incl_rear_pitch"]
-    creep = c.settings.speeds["creep"]
-    task = Task(wheels={"front": creep, "rear": creep}, bend=bend, bend_rate=c.settings.speeds["land_rate"],
+    creep = cl["creep"]
+    task = Task(wheels={"front": creep, "rear": creep}, bend=bend, bend_rate=cl["land_rate"],
                 ext_front=emax, ext_rear=emax)
     return task, ended(c.middle_x >= o.wall_x + cl["middle_past_edge"])
 
@@ -116,20 +120,22 @@ def pull_up_rear(c: Context, sensors: Sensors):
     under the rear wheels (level alone is not enough: the reaction can hold the rear wheels in
     the air short of the wall)."""
     cl, tol, th = c.settings.climb, c.settings.tolerances, c.settings.thresholds
-    creep = c.settings.speeds["creep"]
+    creep = cl["creep"]
     H3 = c.rear_world_estimate(sensors).H
-    middle_level = sensors["incl_rear_pitch"] <= tol["level"]
-    rear_over_top = middle_level and H3 >= -2 * th["ground"]
-    bend = None if rear_over_top else cl["rear_lift_pitch"] - max(sensors["incl_rear_pitch"], 0.0)
-    task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=bend,
-                bend_rate=c.settings.speeds["land_rate"], ext_front=c.v.extension_max, ext_rear=0.0,
-                front_anchor=False)
     # Level must mean the rear wheels are up: a small step (0.05 m) pitches the retracted
     # vehicle, rear wheels still below, less than the level tolerance, so the tolerance here is
     # at most a fraction of the pitch the measured step gives then (all six wheels keep driving
-    # until then; in nominal the rear pair alone could not climb it at low friction).
+    # until then; in nominal the rear pair alone could not climb it at low friction). The bend
+    # keeps lifting until then too: passive with the rear wheels on the corner of a 0.1 m step,
+    # pitched 3-4 deg, it let them fall back, lifted them again, over and over.
     below = math.asin(min(1.0, c.obstacle.height / c.v.axle_spacing))
     level = min(tol["level"], cl["rear_up_level_fraction"] * below)
+    middle_level = sensors["incl_rear_pitch"] <= level
+    rear_over_top = middle_level and H3 >= -2 * th["ground"]
+    bend = None if rear_over_top else cl["rear_lift_pitch"] - max(sensors["incl_rear_pitch"], 0.0)
+    task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=bend,
+                bend_rate=cl["land_rate"], ext_front=c.v.extension_max, ext_rear=0.0, front_anchor=False,
+                extension_rate=cl["extension_rate"], rear_carried=True)
     # Nor is the rear beam's ground: with the rear wheels on the corner the beam meets the wall a
     # few centimetres below the top, within the ground tolerance. The odometry says when the rear
     # axle is past the edge.
@@ -140,9 +146,8 @@ def pull_up_rear(c: Context, sensors: Sensors):
 
 
 STAGES = (
-    Stage(counterweight),
+    Stage(climb_counterweight),
     Stage(lift_front, memory=lambda c, s: Lift()),
-    Stage(extend_front),
     Stage(approach),
     Stage(land_front, odometry="rear", memory=lambda c, s: Landing(start_pitch=s["incl_rear_pitch"])),
     Stage(middle_over_edge, odometry="rear"),
