@@ -1,115 +1,35 @@
-"""The situational controller against synthetic sensor sequences: formulas (1)-(2), every mode
-transition of Fig. 3, the stages' sensor-based ends, a stage timeout ending in the safe state."""
+"""The situational controller driven through its inputs and outputs: it reads the sensors of a
+stand-in vehicle (tests/standin.py: the drives integrate the commanded torques and forces) and is
+judged by its commands, what they make the stand-in do, and the mode and stage it reports. The
+stages are judged the same way, as functions of the sensors that return their task and what
+comes next (Fig. 3 and 5 of the paper). Formulas (1)-(2) are checked by hand."""
 from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 
 from controller import Controller, load_settings
 from controller.estimates import estimate
-from controller.estimates import rear_estimate
 from controller.modes import STAGES, descent
-from controller.stage import (DITCH_CROSSING, EMERGENCY_STOP, NOMINAL, STEP_CLIMB, STEP_DESCENT, DitchObstacle,
-                              DropObstacle, StepObstacle, Switch)
-from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES, MODES, SENSOR_NAMES
-from interface.vehicle import load_vehicle
+from controller.modes.climb import Landing
+from controller.modes.descent import Watch
+from controller.modes.ditch import Gap
+from controller.stage import (DITCH_CROSSING, EMERGENCY_STOP, NOMINAL, STEP_CLIMB, STEP_DESCENT, Context,
+                              DitchObstacle, DropObstacle, NextStage, Stay, StepObstacle, Switch)
+from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES
+from standin import FLAT, PARAMS, PERIOD, StandInVehicle, ditch_profile, drive, drop_profile, step_profile
 
-PARAMS = load_vehicle()
 R = PARAMS["vehicle"]["wheel_radius"]
 SPACING = PARAMS["vehicle"]["axle_spacing"]
 EXT_MAX = PARAMS["vehicle"]["extension_max"]
 SENSORS = PARAMS["sensors"]
 RANGE_MAX = SENSORS["range_max"]
-PERIOD = 0.01
+WHEELS = [f"wheel_torque_{i}" for i in range(1, 7)]
 
 
 def settings(**overrides):
     return load_settings(PARAMS, 0.3, overrides=overrides or None, overrides_source="test")
-
-
-def ray_range(origin, angle, profile) -> float:
-    """Distance along a ray from `origin` at `angle` (rad, from +x) to the terrain polyline."""
-    p, u = np.asarray(origin, float), np.array([math.cos(angle), math.sin(angle)])
-    best = RANGE_MAX
-    for a, b in zip(profile[:-1], profile[1:]):
-        a, b = np.asarray(a, float), np.asarray(b, float)
-        edge = b - a
-        m = np.array([u, -edge]).T
-        if abs(np.linalg.det(m)) < 1e-12:
-            continue
-        t, s = np.linalg.solve(m, a - p)
-        if t > 1e-9 and -1e-9 <= s <= 1 + 1e-9:
-            best = min(best, t)
-    return best
-
-
-class LevelVehicle:
-    """Synthetic sensors of the reference vehicle standing level on the ground z = 0, its middle
-    axle at `x`, on terrain `profile`; the joints follow the controller's set points exactly and
-    the wheels roll at the speed the controller asks of them."""
-
-    def __init__(self, profile, x=0.6):
-        self.profile, self.x = profile, x
-        self.bend = self.ext_front = self.ext_rear = 0.0
-        self.rates = {"bend": 0.0, "front": 0.0, "rear": 0.0}
-        self.wheel_speed = 0.0
-        self.pitch = 0.0
-
-    def sensors(self) -> dict[str, float]:
-        s = {name: 0.0 for name in SENSOR_NAMES}
-        front_length = SPACING + self.ext_front
-        for i in (1, 2):
-            l = front_length + SENSORS[f"range_{i}_mount_x"]
-            alpha = self.bend + self.pitch
-            origin = (self.x + l * math.cos(alpha), R + l * math.sin(alpha))
-            s[f"range_{i}"] = ray_range(origin, alpha - math.radians(SENSORS[f"range_{i}_angle_deg"]), self.profile)
-        rear_axle = self.x - (SPACING + self.ext_rear)
-        s["range_3"] = ray_range((rear_axle + SENSORS["range_3_mount_x"], R),
-                                 -math.radians(SENSORS["range_3_angle_deg"]), self.profile)
-        s.update(bend_angle=self.bend, bend_rate=self.rates["bend"], ext_front=self.ext_front, ext_rear=self.ext_rear,
-                 ext_front_rate=self.rates["front"], ext_rear_rate=self.rates["rear"],
-                 incl_front_pitch=self.bend + self.pitch, incl_rear_pitch=self.pitch)
-        for i in range(1, 7):
-            s[f"wheel_speed_{i}"] = self.wheel_speed
-        return s
-
-    def follow(self, ctrl: Controller) -> None:
-        """The drives reach the set points; the middle wheels roll at the middle or rear task."""
-        d = ctrl.drives
-        self.rates = {"bend": d.bend_ramp.rate if d.bend_active else 0.0,
-                      "front": d.ext_ramps["front"].rate, "rear": d.ext_ramps["rear"].rate}
-        if d.bend_active:
-            self.bend = d.bend_ramp.value
-        self.ext_front, self.ext_rear = d.ext_ramps["front"].value, d.ext_ramps["rear"].value
-        self.wheel_speed = d.speed_ramps["rear"].value / R
-        self.x += self.wheel_speed * R * PERIOD
-
-
-def run(ctrl, vehicle, steps, t0=0.0, until=None):
-    out = None
-    for k in range(steps):
-        out = ctrl.step(t0 + k * PERIOD, vehicle.sensors())
-        vehicle.follow(ctrl)
-        if until is not None and until(out):
-            return out, t0 + (k + 1) * PERIOD   # the time of the next step
-    return out, t0 + steps * PERIOD
-
-
-FLAT = [(-10.0, 0.0), (20.0, 0.0)]
-
-
-def step_profile(x, h):
-    return [(-10.0, 0.0), (x, 0.0), (x, h), (20.0, h)]
-
-
-def drop_profile(x, depth):
-    return [(-10.0, 0.0), (x, 0.0), (x, -depth), (20.0, -depth)]
-
-
-def ditch_profile(x, width, depth):
-    return [(-10.0, 0.0), (x, 0.0), (x, -depth), (x + width, -depth), (x + width, 0.0), (20.0, 0.0)]
 
 
 # -- formulas (1) and (2) ------------------------------------------------------------------------
@@ -134,47 +54,57 @@ def test_estimate_hand_computed_values():
     assert not estimate(0.2, 0.85, RANGE_MAX, 0.0, 0.5, RANGE_MAX).hit
 
 
-def test_controller_estimates_use_each_rangefinders_geometry():
-    ctrl = Controller(settings())
-    vehicle = LevelVehicle(FLAT)
-    vehicle.ext_front = 0.2
-    out = ctrl.step(0.0, vehicle.sensors())
-    for name in DIAGNOSTIC_NAMES[2:5]:  # H_1..H_3 zero on flat ground, whatever the extension
+def test_the_estimate_outputs_use_each_rangefinders_geometry():
+    vehicle = StandInVehicle(FLAT)
+    vehicle.ext["front"] = 0.2
+    out = Controller(settings()).step(0.0, vehicle.sensors())
+    assert set(out) == set(COMMAND_NAMES) | set(DIAGNOSTIC_NAMES)
+    for name in ("H_1", "H_2", "H_3"):  # zero on flat ground, whatever the extension
         assert out[name] == pytest.approx(0.0, abs=1e-9)
     assert out["L_1"] == pytest.approx(R / math.tan(math.radians(30)))
     assert out["L_2"] == pytest.approx(R)
     assert out["L_3"] == pytest.approx(-SENSORS["range_3_mount_x"])  # the rear beam meets the ground under its axle
-    # the drop ahead of rangefinder 2 seen at its true depth
-    vehicle = LevelVehicle(drop_profile(1.6, 0.3))
-    out = Controller(settings()).step(0.0, vehicle.sensors())
-    assert out["H_2"] == pytest.approx(-0.3)
-    assert set(out) == set(COMMAND_NAMES) | set(DIAGNOSTIC_NAMES)
+    out = Controller(settings()).step(0.0, StandInVehicle(drop_profile(1.6, 0.3)).sensors())
+    assert out["H_2"] == pytest.approx(-0.3)   # the drop ahead of rangefinder 2 at its true depth
 
 
-# -- Fig. 3: leaving nominal -------------------------------------------------------------------
-def drive_to_mode(profile, steps=400, **overrides):
+# -- nominal (Fig. 5 pos 1) and leaving it (Fig. 3) ---------------------------------------------------
+def until_mode_changes(profile, seconds=6.0, vehicle=None, **overrides):
     ctrl = Controller(settings(**overrides))
-    vehicle = LevelVehicle(profile)
-    out, t = run(ctrl, vehicle, steps, until=lambda o: o["mode"] != NOMINAL)
-    return ctrl, vehicle, out, t
+    vehicle = vehicle or StandInVehicle(profile)
+    out, t, history = drive(ctrl, vehicle, seconds, until=lambda o: o["mode"] != NOMINAL)
+    return ctrl, vehicle, out, t, history
 
 
-def test_flat_ground_stays_nominal_with_only_the_rear_wheels_driven():
-    ctrl, vehicle, out, _ = drive_to_mode(FLAT, steps=300)
-    assert out["mode"] == NOMINAL
-    assert vehicle.x > 0.6 + 0.5  # it drove
-    assert all(out[f"wheel_torque_{i}"] == 0.0 for i in (1, 2, 3, 4))
-    assert out["torque_bend"] == 0.0  # bend passive in nominal
+def test_on_level_ground_the_rear_wheels_alone_drive_the_vehicle_to_the_cruise_speed():
+    ctrl, vehicle, out, _, history = until_mode_changes(FLAT, seconds=4.0)
+    assert all(o["mode"] == NOMINAL for o in history)
+    first = history[0]
+    assert first["wheel_torque_5"] > 0.0 and first["wheel_torque_6"] > 0.0   # from rest, forward
+    for o in history:
+        assert all(o[name] == 0.0 for name in WHEELS[:4])   # front and middle wheels passive
+        assert o["torque_bend"] == 0.0                      # the bend passive
+    assert vehicle.speed == pytest.approx(0.3, rel=0.05)
+    assert vehicle.x > 0.6 + 0.8
 
 
 @pytest.mark.parametrize("height", [0.06, 0.10, 0.25, 0.50, 0.70])
 def test_a_step_starts_the_step_climb_with_the_front_wheels_short_of_it(height):
     wall = 2.0
-    ctrl, vehicle, out, _ = drive_to_mode(step_profile(wall, height))
-    assert out["mode"] == STEP_CLIMB  # even 0.70 m: its height only shows once the front is raised
+    ctrl, vehicle, out, _, _ = until_mode_changes(step_profile(wall, height))
+    assert out["mode"] == STEP_CLIMB   # even 0.70 m: its height only shows once the front is raised
     assert out["H_2"] > R / 4
-    front_rim = vehicle.x + SPACING + R
-    assert 0.1 < wall - front_rim < 0.3
+    assert 0.1 < wall - (vehicle.x_front + R) < 0.3
+
+
+def test_the_climb_extends_the_rear_then_its_bend_torque_raises_the_front():
+    ctrl, vehicle, out, t, _ = until_mode_changes(step_profile(2.0, 0.25))
+    out, t, history = drive(ctrl, vehicle, 3.0, t0=t, until=lambda o: o["stage"] >= 2)
+    lifting = [o for o in history if o["stage"] == 1]
+    assert lifting and all(o["mode"] == STEP_CLIMB for o in history)
+    assert history[0]["force_ext_rear"] > 0.0                  # the counterweight first
+    assert max(o["torque_bend"] for o in lifting) > 0.0        # then the front goes up
+    assert vehicle.bend > math.radians(20)
 
 
 @pytest.mark.parametrize("pitch_deg", [6.0, -6.0])
@@ -182,12 +112,11 @@ def test_a_pitched_vehicle_with_its_front_level_on_flat_ground_stays_nominal(pit
     # rear wheels still below a step behind it (pitched up) or still on the corner of a drop
     # (down), the front module level: measured against the bend alone, this level ground read as
     # a drop or a step
+    vehicle = StandInVehicle(FLAT, pitch=math.radians(pitch_deg))
+    vehicle.bend = vehicle.front_rest_angle()
     ctrl = Controller(settings())
-    vehicle = LevelVehicle(FLAT)
-    vehicle.pitch, vehicle.bend = math.radians(pitch_deg), math.radians(-pitch_deg)
-    for k in range(10):
-        out = ctrl.step(k * PERIOD, vehicle.sensors())
-        assert out["mode"] == NOMINAL
+    out, _, history = drive(ctrl, vehicle, 0.5)
+    assert all(o["mode"] == NOMINAL for o in history)
     assert out["H_2"] == pytest.approx(0.0, abs=1e-9)
 
 
@@ -195,208 +124,220 @@ def test_a_pitched_vehicle_with_its_front_level_on_flat_ground_stays_nominal(pit
                                         (1.00, EMERGENCY_STOP)])
 def test_a_drop_starts_the_descent_or_the_emergency_stop_beyond_056(depth, mode):
     edge = 2.0
-    ctrl, vehicle, out, _ = drive_to_mode(drop_profile(edge, depth))
+    ctrl, vehicle, out, t, _ = until_mode_changes(drop_profile(edge, depth))
     assert out["mode"] == mode
-    assert vehicle.x + SPACING < edge  # the front axle never past the edge
-    if mode == STEP_DESCENT:
-        assert ctrl.state.obstacle.depth == pytest.approx(depth, abs=1e-6)
-        assert ctrl.state.obstacle.edge_x == pytest.approx(edge - 0.6, abs=0.02)  # odometry frame: middle axle from 0
+    assert vehicle.x_front < edge          # the front axle never past the edge
+    assert out["H_2"] == pytest.approx(-depth, abs=1e-6)
+
+
+def far_wall_x(vehicle: StandInVehicle, out) -> float:
+    """Where rangefinder 1's hit point is, from the controller's L_1 output and the level front."""
+    return vehicle.x + vehicle.front_length() + SENSORS["range_1_mount_x"] + out["L_1"]
 
 
 @pytest.mark.parametrize("width", [0.3, 0.5, 0.7])
 def test_a_ditch_seen_by_both_rangefinders_starts_the_ditch_crossing(width):
     edge = 2.0
-    ctrl, vehicle, out, _ = drive_to_mode(ditch_profile(edge, width, 0.6))
-    assert out["mode"] == DITCH_CROSSING  # 0.6 m deep, beyond the 0.56 limit: a ditch is bridged
-    assert ctrl.state.obstacle.far_x - ctrl.state.obstacle.edge_x == pytest.approx(width, abs=0.02)
+    ctrl, vehicle, out, _, _ = until_mode_changes(ditch_profile(edge, width, 0.6))
+    assert out["mode"] == DITCH_CROSSING   # 0.6 m deep, beyond the 0.56 limit: a ditch is bridged
+    assert out["H_1"] - out["H_2"] > R / 4           # rangefinder 1 on the far wall, above the bottom
+    assert far_wall_x(vehicle, out) == pytest.approx(edge + width, abs=0.03)
+    assert vehicle.x_front < edge
 
 
 def test_a_narrow_ditch_is_a_ditch_though_rangefinder_2_meets_its_far_wall_above_minus_r():
-    ctrl, vehicle, out, _ = drive_to_mode(ditch_profile(2.0, 0.2, 0.34))
+    ctrl, vehicle, out, _, _ = until_mode_changes(ditch_profile(2.0, 0.2, 0.34))
     assert out["mode"] == DITCH_CROSSING
     assert -R < out["H_2"] < -R / 2
-    assert ctrl.state.obstacle.far_x - ctrl.state.obstacle.edge_x == pytest.approx(0.2, abs=0.02)
 
 
 def test_a_far_wall_seen_only_while_the_descent_closes_on_the_edge_makes_it_a_ditch():
     edge, width = 2.0, 0.65
-    ctrl, vehicle, out, t = drive_to_mode(ditch_profile(edge, width, 0.3))
+    ctrl, vehicle, out, t, _ = until_mode_changes(ditch_profile(edge, width, 0.3))
     assert out["mode"] == STEP_DESCENT   # rangefinder 1 met the far wall at the bottom's level
-    out, _ = run(ctrl, vehicle, 2000, t0=t, until=lambda o: o["mode"] != STEP_DESCENT)
+    out, _, _ = drive(ctrl, vehicle, 20.0, t0=t, until=lambda o: o["mode"] != STEP_DESCENT)
     assert out["mode"] == DITCH_CROSSING
-    assert ctrl.state.obstacle.far_x - ctrl.state.obstacle.edge_x == pytest.approx(width, abs=0.02)
     assert vehicle.x < edge
 
 
 def test_a_ditch_wider_than_the_extended_spacing_is_a_descent():
-    ctrl, vehicle, out, t = drive_to_mode(ditch_profile(2.0, 1.5, 0.3))
+    ctrl, vehicle, out, t, _ = until_mode_changes(ditch_profile(2.0, 1.5, 0.3))
     assert out["mode"] == STEP_DESCENT
-    out, _ = run(ctrl, vehicle, 2000, t0=t, until=lambda o: o["stage"] >= 2)   # on to the edge
+    out, _, _ = drive(ctrl, vehicle, 20.0, t0=t, until=lambda o: o["stage"] >= 2)   # on to the edge
     assert (out["mode"], out["stage"]) == (STEP_DESCENT, 2)
-    ctrl, vehicle, out, _ = drive_to_mode(ditch_profile(2.0, 0.95, 0.6))
+    ctrl, vehicle, out, _, _ = until_mode_changes(ditch_profile(2.0, 0.95, 0.6))
     assert out["mode"] == EMERGENCY_STOP  # a 0.6 m descent
 
 
+class LosingReadings(StandInVehicle):
+    """Rangefinder 2 loses every tenth reading (returns range_max: a bottomless drop)."""
+    count = 0
+
+    def sensors(self):
+        s = super().sensors()
+        self.count += 1
+        if self.count % 10 == 5:
+            s["range_2"] = RANGE_MAX
+        return s
+
+
 def test_a_single_lost_reading_does_not_switch_the_mode():
-    ctrl = Controller(settings())
-    vehicle = LevelVehicle(FLAT)
-    for k in range(50):
-        sensors = vehicle.sensors()
-        if k % 10 == 5:
-            sensors["range_2"] = RANGE_MAX  # a dropout looks like a bottomless drop
-        out = ctrl.step(k * PERIOD, sensors)
-        vehicle.follow(ctrl)
-        assert out["mode"] == NOMINAL
+    _, vehicle, out, _, history = until_mode_changes(FLAT, seconds=1.0, vehicle=LosingReadings(FLAT))
+    assert vehicle.count == 100 and all(o["mode"] == NOMINAL for o in history)
 
 
-def test_roll_beyond_the_limit_is_an_emergency_stop():
-    ctrl = Controller(settings())
-    sensors = LevelVehicle(FLAT).sensors()
-    sensors["incl_rear_roll"] = math.radians(20)
-    assert ctrl.step(0.0, sensors)["mode"] == EMERGENCY_STOP
-
-
-# -- the step climb's first stages from the rangefinders ---------------------------------------------
+# -- the step climb from the rangefinders --------------------------------------------------------
 @pytest.mark.parametrize("height", [0.10, 0.25, 0.40, 0.50])
-def test_lifting_the_front_measures_the_step_and_sets_the_lift_angle(height):
-    ctrl, vehicle, out, t = drive_to_mode(step_profile(2.0, height))
-    out, t = run(ctrl, vehicle, 3000, t0=t, until=lambda o: o["stage"] >= 2 or o["mode"] != STEP_CLIMB)
+def test_lifting_the_front_measures_the_step_and_lifts_its_wheels_clear_of_it(height):
+    ctrl, vehicle, out, t, _ = until_mode_changes(step_profile(2.0, height))
+    out, t, _ = drive(ctrl, vehicle, 6.0, t0=t, until=lambda o: o["stage"] >= 2 or o["mode"] != STEP_CLIMB)
     assert (out["mode"], out["stage"]) == (STEP_CLIMB, 2)
-    assert vehicle.ext_rear == pytest.approx(EXT_MAX, abs=0.011)  # the counterweight came first
-    assert ctrl.state.obstacle.height == pytest.approx(height, abs=0.01)
-    assert ctrl.state.obstacle.wall_x + 0.6 == pytest.approx(2.0, abs=0.01)  # odometry frame
-    clearance = ctrl.settings.climb["lift_clearance"]
+    assert vehicle.ext["rear"] == pytest.approx(EXT_MAX, abs=0.011)   # the counterweight came first
+    clearance = settings().climb["lift_clearance"]
     lifted = min(height + clearance, SPACING * math.sin(math.radians(75)))
     assert math.sin(vehicle.bend) * SPACING == pytest.approx(lifted, abs=0.02)
 
 
-def test_a_step_too_high_ends_in_emergency_stop_while_lifting():
-    ctrl, vehicle, out, t = drive_to_mode(step_profile(2.0, 0.70))
+def test_a_step_too_high_ends_in_an_emergency_stop_and_the_frame_back_in_nominal_configuration():
+    ctrl, vehicle, out, t, _ = until_mode_changes(step_profile(2.0, 0.70))
     x_at_detection = vehicle.x
-    out, t = run(ctrl, vehicle, 3000, t0=t, until=lambda o: o["mode"] != STEP_CLIMB)
+    out, t, _ = drive(ctrl, vehicle, 6.0, t0=t, until=lambda o: o["mode"] != STEP_CLIMB)
     assert out["mode"] == EMERGENCY_STOP
-    assert STAGES[EMERGENCY_STOP][ctrl.state.stage].name in ("halt", "straighten")
-    # stopped, and back to nominal configuration: bend straight, modules retracted
-    out, t = run(ctrl, vehicle, 2000, t0=t)
-    assert out["mode"] == EMERGENCY_STOP
-    assert vehicle.bend == pytest.approx(0.0, abs=1e-6)
-    assert vehicle.ext_rear == pytest.approx(0.0, abs=1e-6) and vehicle.ext_front == pytest.approx(0.0, abs=1e-6)
-    assert vehicle.x - x_at_detection < 0.1
-    assert all(ramp.value == 0.0 for ramp in ctrl.drives.speed_ramps.values())  # every wheel held
+    out, t, history = drive(ctrl, vehicle, 10.0, t0=t)
+    assert all(o["mode"] == EMERGENCY_STOP for o in history)
+    assert vehicle.bend == pytest.approx(0.0, abs=1e-6)      # the front down on its wheels
+    assert vehicle.ext["rear"] == pytest.approx(0.0, abs=0.005) and vehicle.ext["front"] == pytest.approx(0.0, abs=0.005)
+    assert abs(vehicle.x - x_at_detection) < 0.1
+    assert abs(vehicle.speed) < 0.01
 
 
-@pytest.mark.parametrize("start_pitch_deg,mode", [(0.0, EMERGENCY_STOP), (-14.0, STEP_CLIMB)])
-def test_landing_the_front_judges_the_middle_axles_rise_from_where_the_stage_began(start_pitch_deg, mode):
+# -- the safe state -------------------------------------------------------------------------
+def test_the_emergency_stop_brakes_every_wheel_to_a_hold_and_keeps_it():
+    # cruising, then the vehicle rolls beyond the limit: every wheel brakes and then holds; the
+    # mode stays the emergency stop when the roll is gone
+    ctrl, vehicle = Controller(settings()), StandInVehicle(FLAT)
+    _, t, _ = drive(ctrl, vehicle, 3.0)
+    vehicle.roll = math.radians(20)
+    out = ctrl.step(t, vehicle.sensors())
+    vehicle.apply(out)
+    assert out["mode"] == EMERGENCY_STOP
+    assert all(out[name] < 0.0 for name in WHEELS)   # all six wheels brake the forward roll
+    vehicle.roll = 0.0
+    _, t, history = drive(ctrl, vehicle, 8.0, t0=t + PERIOD)
+    assert all(o["mode"] == EMERGENCY_STOP for o in history)
+    assert max(abs(o[name]) for o in history for name in WHEELS) <= PARAMS["vehicle"]["wheel_torque_max"]
+    assert abs(vehicle.speed) < 1e-3
+    x_stopped = vehicle.x
+    drive(ctrl, vehicle, 5.0, t0=t)
+    assert abs(vehicle.x - x_stopped) < 1e-3
+
+
+def test_the_emergency_stop_ramps_the_wheels_down_at_its_deceleration():
+    s = settings()
+    ctrl, vehicle = Controller(s), StandInVehicle(FLAT)
+    _, t, _ = drive(ctrl, vehicle, 3.0)
+    x0, v0 = vehicle.x, vehicle.speed
+    vehicle.roll = math.radians(20)
+    _, t, history = drive(ctrl, vehicle, 3.0, t0=t)
+    assert history[0]["mode"] == EMERGENCY_STOP
+    # from v0 at the stop deceleration it takes v0^2 / 2a to stop, no less; the loops add their lag
+    braking = v0 ** 2 / (2 * s.speeds["stop_deceleration"])
+    assert braking - 1e-3 <= vehicle.x - x0 < braking + 0.01
+
+
+def test_a_stage_that_cannot_finish_times_out_into_an_emergency_stop():
+    # a rear extension drive so stiff that the counterweight moves out at under 0.3 m/s (not
+    # stalled), and takes about a second where the stage timeout is 0.6 s
+    vehicle = StandInVehicle(step_profile(2.0, 0.25), extension_damping=5.0e3)
+    ctrl, vehicle, out, t, _ = until_mode_changes(None, vehicle=vehicle, stage_timeout=0.6)
+    assert (out["mode"], out["stage"]) == (STEP_CLIMB, 0)
+    out, t_stop, _ = drive(ctrl, vehicle, 3.0, t0=t, until=lambda o: o["mode"] != STEP_CLIMB)
+    assert out["mode"] == EMERGENCY_STOP
+    assert t_stop - t == pytest.approx(0.6, abs=0.05)
+    assert 0.01 < vehicle.ext["rear"] < EXT_MAX - 0.02   # moving, short of its goal
+
+
+# -- the stages, as functions of the sensors -------------------------------------------------------
+def stage_of(mode: int, name: str):
+    return next(stage for stage in STAGES[mode] if stage.name == name)
+
+
+def run_stage(mode, name, obstacle, sensors, memory=None, middle_x=0.0, t=0.0, s=None):
+    stage = stage_of(mode, name)
+    context = Context(s or settings(), t, middle_x, obstacle, memory)
+    if memory is None:
+        context.memory = stage.memory(context, sensors)
+    return stage.run(context, sensors), context
+
+
+def sensors_of(profile=FLAT, pitch_deg=0.0, bend_deg=0.0, ext_front=0.0, ext_rear=0.0, x=0.6):
+    vehicle = StandInVehicle(profile, x=x, pitch=math.radians(pitch_deg))
+    vehicle.bend = math.radians(bend_deg)
+    vehicle.ext.update(front=ext_front, rear=ext_rear)
+    return vehicle.sensors()
+
+
+@pytest.mark.parametrize("start_pitch_deg,expected", [(0.0, Switch(EMERGENCY_STOP)), (-14.0, NextStage())])
+def test_landing_the_front_judges_the_middle_axles_rise_from_where_the_stage_began(start_pitch_deg, expected):
     # a 0.2 m wall: the middle module, rear extended, should pitch up about 14 deg as it rises; 3 deg
     # from level is a missed top, 3 deg from 14 deg nose down (out of a trench) is the rise
-    ctrl = Controller(settings())
-    ctrl.enter(Switch(STEP_CLIMB, StepObstacle(wall_x=1.0, height=0.2, lift=0.6)), 0.0)
-    ctrl.state.stage = [stage.name for stage in STAGES[STEP_CLIMB]].index("land_front")
-    vehicle = LevelVehicle(FLAT)
-    vehicle.ext_front = vehicle.ext_rear = EXT_MAX
-    vehicle.pitch, vehicle.bend = math.radians(start_pitch_deg), math.radians(40)
-    ctrl.step(0.0, vehicle.sensors())
-    vehicle.pitch, vehicle.bend = math.radians(3), math.radians(-8)  # front module level again
-    assert ctrl.step(0.01, vehicle.sensors())["mode"] == mode
+    level_front = sensors_of(pitch_deg=3.0, bend_deg=-8.0, ext_front=EXT_MAX, ext_rear=EXT_MAX)
+    (_, next_), _ = run_stage(STEP_CLIMB, "land_front", StepObstacle(wall_x=1.0, height=0.2, lift=0.6),
+                              level_front, memory=Landing(start_pitch=math.radians(start_pitch_deg)))
+    assert next_ == expected
+    raised = sensors_of(pitch_deg=0.0, bend_deg=40.0, ext_front=EXT_MAX, ext_rear=EXT_MAX)
+    (task, next_), _ = run_stage(STEP_CLIMB, "land_front", StepObstacle(wall_x=1.0, height=0.2, lift=0.6),
+                                 raised, memory=Landing(start_pitch=0.0))
+    assert next_ == Stay() and task.bend < 0.0 and task.wheels["rear"] == 0.0   # pressing down, rear held
 
 
-# -- Fig. 3: back to nominal after each mode's last stage -------------------------------------------
-def in_last_stage(mode, obstacle):
-    ctrl = Controller(settings())
-    ctrl.enter(Switch(mode, obstacle), 0.0)
-    ctrl.state.stage = len(STAGES[mode]) - 1
-    return ctrl
-
-
-def test_climb_ends_in_nominal_once_the_rear_module_is_up_and_retracted():
-    ctrl = in_last_stage(STEP_CLIMB, StepObstacle(wall_x=-1.0, height=0.25, lift=0.5))  # rear axle past it
-    sensors = LevelVehicle(FLAT).sensors()
-    sensors.update(ext_rear=0.2, incl_rear_pitch=math.radians(20))
-    assert ctrl.step(0.0, sensors)["mode"] == STEP_CLIMB
+def test_the_climb_ends_once_the_rear_module_is_up_retracted_and_over_the_top():
+    step = StepObstacle(wall_x=-1.0, height=0.25, lift=0.5)   # the rear axle past it
+    (task, next_), _ = run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(pitch_deg=20.0, ext_rear=0.2))
+    assert next_ == Stay() and task.ext_rear == 0.0 and task.bend is not None    # still pulling up
     # level and retracted, but the rear wheels held in the air short of the wall: not yet
-    hanging = LevelVehicle([(-10.0, -0.25), (0.2, -0.25), (0.2, 0.0), (20.0, 0.0)]).sensors()  # wall 0.2 m ahead
-    hanging.update(incl_rear_pitch=math.radians(1))
-    assert abs(rear_estimate(ctrl.settings.vehicle, hanging).H) > R / 4
-    assert ctrl.step(0.01, hanging)["mode"] == STEP_CLIMB
-    sensors.update(ext_rear=0.0, incl_rear_pitch=math.radians(1))
-    ctrl.step(0.02, sensors)
-    assert ctrl.step(0.03, sensors)["mode"] == NOMINAL
+    hanging = sensors_of([(-10.0, -0.25), (0.2, -0.25), (0.2, 0.0), (20.0, 0.0)], pitch_deg=1.0)
+    assert run_stage(STEP_CLIMB, "pull_up_rear", step, hanging)[0][1] == Stay()
+    (task, next_), _ = run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(pitch_deg=1.0))
+    assert next_ == NextStage() and task.bend is None    # over the top: the bend lets go
 
 
 def test_after_a_small_step_the_climb_waits_until_the_rear_wheels_are_up():
     # 0.05 m: with the rear wheels below it the retracted vehicle is pitched 4.8 deg, less once
     # they press on its corner; 3 deg is inside the 4 deg level tolerance, but not level here
-    ctrl = in_last_stage(STEP_CLIMB, StepObstacle(wall_x=-1.0, height=0.05, lift=0.2))
-    sensors = LevelVehicle(FLAT).sensors()
-    sensors.update(incl_rear_pitch=math.radians(3))
-    for k in range(5):
-        assert ctrl.step(k * 0.01, sensors)["mode"] == STEP_CLIMB
-    sensors.update(incl_rear_pitch=math.radians(0.5))
-    ctrl.step(0.05, sensors)
-    assert ctrl.step(0.06, sensors)["mode"] == NOMINAL
+    step = StepObstacle(wall_x=-1.0, height=0.05, lift=0.2)
+    (task, next_), _ = run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(pitch_deg=3.0))
+    assert next_ == Stay() and task.bend is not None      # the bend still lifts the rear
+    assert run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(pitch_deg=0.5))[0][1] == NextStage()
 
 
-def test_descent_ends_in_nominal_when_rangefinder_3_sees_ground_under_the_level_rear_wheels():
-    ctrl = in_last_stage(STEP_DESCENT, DropObstacle(edge_x=1.0, depth=0.5))
-    sensors = LevelVehicle(drop_profile(-0.4, 0.3)).sensors()  # rear wheels over the edge
-    assert sensors["range_3"] > 0.5
-    sensors["incl_rear_pitch"] = 0.0
-    assert ctrl.step(0.0, sensors)["mode"] == STEP_DESCENT
-    sensors = LevelVehicle(FLAT).sensors()
-    ctrl.step(0.01, sensors)
-    assert ctrl.step(0.02, sensors)["mode"] == NOMINAL
+def test_descent_ends_when_rangefinder_3_sees_ground_under_the_level_rear_wheels():
+    drop = DropObstacle(edge_x=1.0, depth=0.5)
+    over_edge = sensors_of(drop_profile(-0.4, 0.3))      # rear wheels over the edge
+    assert run_stage(STEP_DESCENT, "rear_down", drop, over_edge)[0][1] == Stay()
+    assert run_stage(STEP_DESCENT, "rear_down", drop, sensors_of())[0][1] == NextStage()
 
 
 def test_descent_hands_over_to_the_climb_when_the_front_meets_a_wall_before_the_rear_is_down():
-    ctrl = in_last_stage(STEP_DESCENT, DropObstacle(edge_x=0.0, depth=0.3))
-    floor = LevelVehicle(FLAT).sensors()
-    floor.update(incl_rear_pitch=math.radians(-22), bend_angle=math.radians(22))  # rear still up on the near side
-    for k in range(5):
-        assert ctrl.step(k * 0.01, floor)["mode"] == STEP_DESCENT
-    wall = LevelVehicle(step_profile(1.55, 0.3)).sensors()  # far wall 0.15 m ahead of the front wheels
-    wall.update(incl_rear_pitch=math.radians(-22), bend_angle=math.radians(22))
-    modes = [ctrl.step(0.05 + k * 0.01, wall)["mode"] for k in range(5)]
-    assert modes[0] == STEP_DESCENT and modes[-1] == STEP_CLIMB
-    assert ctrl.state.obstacle.wall_x - ctrl.state.middle_x == pytest.approx(0.95, abs=0.01)
+    drop, s = DropObstacle(edge_x=0.0, depth=0.3), settings()
+    watch = Watch()
+    floor = sensors_of(pitch_deg=-22.0, bend_deg=22.0)    # rear still up on the near side
+    for _ in range(5):
+        assert run_stage(STEP_DESCENT, "rear_down", drop, floor, memory=watch)[0][1] == Stay()
+    wall = sensors_of(step_profile(1.55, 0.3), pitch_deg=-22.0, bend_deg=22.0)   # 0.15 m ahead of the front wheels
+    nexts = [run_stage(STEP_DESCENT, "rear_down", drop, wall, memory=watch, middle_x=0.6)[0][1] for _ in range(5)]
+    assert nexts[0] == Stay()
+    switch = nexts[s.confirm_samples - 1]
+    assert switch.mode == STEP_CLIMB and switch.obstacle.wall_x - 0.6 == pytest.approx(0.95, abs=0.01)
 
 
-def test_ditch_ends_in_nominal_after_rangefinder_3_saw_the_gap_and_then_ground():
-    ctrl = in_last_stage(DITCH_CROSSING, DitchObstacle(edge_x=1.0, far_x=1.5, front_extension=0.2))
-    level = LevelVehicle(FLAT).sensors()
-    ctrl.step(0.0, level)
-    assert ctrl.step(0.01, level)["mode"] == DITCH_CROSSING  # ground alone is not enough: the gap must pass first
-    over_gap = LevelVehicle(ditch_profile(-0.5, 0.7, 0.6)).sensors()
-    assert ctrl.step(0.02, over_gap)["mode"] == DITCH_CROSSING
-    ctrl.step(0.03, level)
-    assert ctrl.step(0.04, level)["mode"] == NOMINAL
-
-
-# -- the safe state -------------------------------------------------------------------------
-def test_a_stage_that_cannot_finish_times_out_into_emergency_stop():
-    ctrl = Controller(settings(stage_timeout=2.0))
-    ctrl.enter(Switch(STEP_DESCENT, DropObstacle(edge_x=1.0, depth=0.3)), 0.0)
-    sensors = LevelVehicle(FLAT).sensors()
-    sensors["ext_rear_rate"] = 0.05  # the rear module creeps but never gets there (not stalled)
-    for k in range(190):
-        out = ctrl.step(k * PERIOD, sensors)
-    assert (out["mode"], out["stage"]) == (STEP_DESCENT, 0)
-    for k in range(190, 230):
-        out = ctrl.step(k * PERIOD, sensors)
-    assert out["mode"] == EMERGENCY_STOP
-    assert MODES[out["mode"]] == "emergency_stop"
-    # the safe state holds every wheel: a wheel rolling forward is braked
-    sensors["wheel_speed_5"] = 1.0
-    out = ctrl.step(2.3, sensors)
-    assert out["wheel_torque_5"] < 0.0
-
-
-def test_emergency_stop_is_final():
-    ctrl = Controller(settings())
-    ctrl.enter(Switch(EMERGENCY_STOP), 0.0)
-    vehicle = LevelVehicle(FLAT)
-    out, _ = run(ctrl, vehicle, 500)
-    assert out["mode"] == EMERGENCY_STOP
-    assert vehicle.x == pytest.approx(0.6)
+def test_ditch_ends_after_rangefinder_3_saw_the_gap_and_then_ground():
+    ditch = DitchObstacle(edge_x=1.0, far_x=1.5, front_extension=0.2)
+    gap = Gap()
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, sensors_of(), memory=gap)[0][1] == Stay()  # gap first
+    over_gap = sensors_of(ditch_profile(-0.5, 0.7, 0.6))
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, over_gap, memory=gap)[0][1] == Stay()
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, sensors_of(), memory=gap)[0][1] == NextStage()
 
 
 @pytest.mark.parametrize("depth,extension", [(0.25, 0.0), (0.30, 0.0), (0.50, 0.1708), (0.56, 0.2)])

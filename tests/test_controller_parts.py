@@ -34,8 +34,7 @@ def test_pid_anti_windup_recovers_at_once_when_the_error_reverses():
     gains, limit = Gains(kp=10.0, ki=50.0, kd=0.0), 60.0
     guarded = PID(gains, limit, 0.01)
     for _ in range(1000):            # 10 s saturated by a large error
-        guarded.step(20.0)
-    assert guarded.integral * gains.ki <= limit + 1e-9
+        assert guarded.step(20.0) == limit
     # a plain integrator would hold 200 rad s of error (10000 N m of integral) and stay saturated for seconds
     steps = 0
     while guarded.step(-2.0) > 0.0:
@@ -99,6 +98,32 @@ def test_bend_regulator_holds_against_a_deviation_and_is_passive_on_request():
     sensors["bend_angle"] = -0.1     # the front module sags
     assert drives.step(Task(bend=0.0, bend_rate=1.0), sensors)["torque_bend"] > 0.0
     assert drives.step(Task(bend=None), sensors)["torque_bend"] == 0.0
+
+
+def test_a_carried_front_modules_weight_is_fed_forward_and_handed_over_without_a_jump():
+    settings = load_settings(PARAMS, 0.3)
+    drives, v = Drives(settings), settings.vehicle
+    sensors = at_rest()
+    sensors["incl_front_pitch"] = math.radians(50)    # raised, its extension where the task wants it
+    weight = v.outer_mass * v.gravity * math.sin(math.radians(50))
+    carried = drives.step(Task(bend=math.radians(50), front_carried=True), sensors)["force_ext_front"]
+    assert carried == pytest.approx(weight)           # no error, and the drive already pushes
+    # the task no longer says it is carried (another stage, the emergency stop): the force stays
+    for _ in range(10):
+        assert drives.step(Task(bend=math.radians(50)), sensors)["force_ext_front"] == pytest.approx(weight)
+    assert Drives(settings).step(Task(bend=math.radians(50)), sensors)["force_ext_front"] == pytest.approx(0.0)
+
+
+def test_the_bend_carries_the_rear_module_while_it_pulls_the_rear_up():
+    settings = load_settings(PARAMS, 0.3)
+    v = settings.vehicle
+    sensors = at_rest()
+    sensors.update(incl_rear_pitch=math.radians(30), ext_rear=0.2, incl_front_pitch=math.radians(30),
+                   bend_angle=-math.radians(30))
+    task = Task(bend=-math.radians(30), ext_rear=0.2, rear_carried=True)
+    torque = Drives(settings).step(task, sensors)["torque_bend"]
+    assert torque == pytest.approx(v.outer_mass * v.gravity * (v.axle_spacing + 0.2) * math.cos(math.radians(30)))
+    assert Drives(settings).step(Task(bend=None, rear_carried=True), sensors)["torque_bend"] == 0.0   # passive
 
 
 def test_every_command_within_the_actuator_limits():
