@@ -262,12 +262,14 @@ def stage_of(mode: int, name: str):
     return next(stage for stage in STAGES[mode] if stage.name == name)
 
 
-def run_stage(mode, name, obstacle, sensors, memory=None, middle_x=0.0, t=0.0, s=None):
+def run_stage(mode, name, obstacle, sensors, memory=None, middle_x=0.0):
+    """One period of a stage: its task and what comes next. Without `memory`, the stage makes
+    its own from these sensors, as on its first period."""
     stage = stage_of(mode, name)
-    context = Context(s or settings(), t, middle_x, obstacle, memory)
+    context = Context(settings(), 0.0, middle_x, obstacle, memory)
     if memory is None:
         context.memory = stage.memory(context, sensors)
-    return stage.run(context, sensors), context
+    return stage.run(context, sensors)
 
 
 def sensors_of(profile=FLAT, pitch_deg=0.0, bend_deg=0.0, ext_front=0.0, ext_rear=0.0, x=0.6):
@@ -282,23 +284,23 @@ def test_landing_the_front_judges_the_middle_axles_rise_from_where_the_stage_beg
     # a 0.2 m wall: the middle module, rear extended, should pitch up about 14 deg as it rises; 3 deg
     # from level is a missed top, 3 deg from 14 deg nose down (out of a trench) is the rise
     level_front = sensors_of(pitch_deg=3.0, bend_deg=-8.0, ext_front=EXT_MAX, ext_rear=EXT_MAX)
-    (_, next_), _ = run_stage(STEP_CLIMB, "land_front", StepObstacle(wall_x=1.0, height=0.2, lift=0.6),
+    _, next_ = run_stage(STEP_CLIMB, "land_front", StepObstacle(wall_x=1.0, height=0.2, lift=0.6),
                               level_front, memory=Landing(start_pitch=math.radians(start_pitch_deg)))
     assert next_ == expected
     raised = sensors_of(pitch_deg=0.0, bend_deg=40.0, ext_front=EXT_MAX, ext_rear=EXT_MAX)
-    (task, next_), _ = run_stage(STEP_CLIMB, "land_front", StepObstacle(wall_x=1.0, height=0.2, lift=0.6),
+    task, next_ = run_stage(STEP_CLIMB, "land_front", StepObstacle(wall_x=1.0, height=0.2, lift=0.6),
                                  raised, memory=Landing(start_pitch=0.0))
     assert next_ == Stay() and task.bend < 0.0 and task.wheels["rear"] == 0.0   # pressing down, rear held
 
 
 def test_the_climb_ends_once_the_rear_module_is_up_retracted_and_over_the_top():
     step = StepObstacle(wall_x=-1.0, height=0.25, lift=0.5)   # the rear axle past it
-    (task, next_), _ = run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(pitch_deg=20.0, ext_rear=0.2))
+    task, next_ = run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(pitch_deg=20.0, ext_rear=0.2))
     assert next_ == Stay() and task.ext_rear == 0.0 and task.bend is not None    # still pulling up
     # level and retracted, but the rear wheels held in the air short of the wall: not yet
     hanging = sensors_of([(-10.0, -0.25), (0.2, -0.25), (0.2, 0.0), (20.0, 0.0)], pitch_deg=1.0)
-    assert run_stage(STEP_CLIMB, "pull_up_rear", step, hanging)[0][1] == Stay()
-    (task, next_), _ = run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(pitch_deg=1.0))
+    assert run_stage(STEP_CLIMB, "pull_up_rear", step, hanging)[1] == Stay()
+    task, next_ = run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(pitch_deg=1.0))
     assert next_ == NextStage() and task.bend is None    # over the top: the bend lets go
 
 
@@ -306,16 +308,16 @@ def test_after_a_small_step_the_climb_waits_until_the_rear_wheels_are_up():
     # 0.05 m: with the rear wheels below it the retracted vehicle is pitched 4.8 deg, less once
     # they press on its corner; 3 deg is inside the 4 deg level tolerance, but not level here
     step = StepObstacle(wall_x=-1.0, height=0.05, lift=0.2)
-    (task, next_), _ = run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(pitch_deg=3.0))
+    task, next_ = run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(pitch_deg=3.0))
     assert next_ == Stay() and task.bend is not None      # the bend still lifts the rear
-    assert run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(pitch_deg=0.5))[0][1] == NextStage()
+    assert run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(pitch_deg=0.5))[1] == NextStage()
 
 
 def test_descent_ends_when_rangefinder_3_sees_ground_under_the_level_rear_wheels():
     drop = DropObstacle(edge_x=1.0, depth=0.5)
     over_edge = sensors_of(drop_profile(-0.4, 0.3))      # rear wheels over the edge
-    assert run_stage(STEP_DESCENT, "rear_down", drop, over_edge)[0][1] == Stay()
-    assert run_stage(STEP_DESCENT, "rear_down", drop, sensors_of())[0][1] == NextStage()
+    assert run_stage(STEP_DESCENT, "rear_down", drop, over_edge)[1] == Stay()
+    assert run_stage(STEP_DESCENT, "rear_down", drop, sensors_of())[1] == NextStage()
 
 
 def test_descent_hands_over_to_the_climb_when_the_front_meets_a_wall_before_the_rear_is_down():
@@ -323,9 +325,9 @@ def test_descent_hands_over_to_the_climb_when_the_front_meets_a_wall_before_the_
     watch = Watch()
     floor = sensors_of(pitch_deg=-22.0, bend_deg=22.0)    # rear still up on the near side
     for _ in range(5):
-        assert run_stage(STEP_DESCENT, "rear_down", drop, floor, memory=watch)[0][1] == Stay()
+        assert run_stage(STEP_DESCENT, "rear_down", drop, floor, memory=watch)[1] == Stay()
     wall = sensors_of(step_profile(1.55, 0.3), pitch_deg=-22.0, bend_deg=22.0)   # 0.15 m ahead of the front wheels
-    nexts = [run_stage(STEP_DESCENT, "rear_down", drop, wall, memory=watch, middle_x=0.6)[0][1] for _ in range(5)]
+    nexts = [run_stage(STEP_DESCENT, "rear_down", drop, wall, memory=watch, middle_x=0.6)[1] for _ in range(5)]
     assert nexts[0] == Stay()
     switch = nexts[s.confirm_samples - 1]
     assert switch.mode == STEP_CLIMB and switch.obstacle.wall_x - 0.6 == pytest.approx(0.95, abs=0.01)
@@ -334,10 +336,10 @@ def test_descent_hands_over_to_the_climb_when_the_front_meets_a_wall_before_the_
 def test_ditch_ends_after_rangefinder_3_saw_the_gap_and_then_ground():
     ditch = DitchObstacle(edge_x=1.0, far_x=1.5, front_extension=0.2)
     gap = Gap()
-    assert run_stage(DITCH_CROSSING, "rear_across", ditch, sensors_of(), memory=gap)[0][1] == Stay()  # gap first
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, sensors_of(), memory=gap)[1] == Stay()  # gap first
     over_gap = sensors_of(ditch_profile(-0.5, 0.7, 0.6))
-    assert run_stage(DITCH_CROSSING, "rear_across", ditch, over_gap, memory=gap)[0][1] == Stay()
-    assert run_stage(DITCH_CROSSING, "rear_across", ditch, sensors_of(), memory=gap)[0][1] == NextStage()
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, over_gap, memory=gap)[1] == Stay()
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, sensors_of(), memory=gap)[1] == NextStage()
 
 
 @pytest.mark.parametrize("depth,extension", [(0.25, 0.0), (0.30, 0.0), (0.50, 0.1708), (0.56, 0.2)])
