@@ -8,16 +8,10 @@ drives have the torque and force for it, and the loops, designed for 30 ms of de
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from ..drives import Task
 from ..stage import BRAKED, EMERGENCY, STAY, NEXT_STAGE, Context, Sensors, Stage, counterweight, ended
-
-
-def climb_counterweight(c: Context, sensors: Sensors):
-    """The counterweight (stage.counterweight), at the climb's extension rate."""
-    task, next_ = counterweight(c, sensors)
-    return replace(task, extension_rate=c.settings.climb["extension_rate"]), next_
 
 
 @dataclass
@@ -52,7 +46,7 @@ def lift_front(c: Context, sensors: Sensors):
         m.bend = min(m.goal - sensors["incl_rear_pitch"], cl["lift_max"])
     bend = m.bend if m.bend is not None else cl["lift_max"]
     task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=bend, bend_rate=cl["lift_rate"],
-                ext_rear=c.v.extension_max, extension_rate=cl["extension_rate"], front_carried=True)
+                ext_rear=c.v.extension_max, extension_rate=cl["extension_rate"])
     if sensors["bend_angle"] >= cl["lift_max"] - c.settings.tolerances["angle"] and m.goal is None:
         return None, EMERGENCY          # raised as far as allowed and the top is still not seen
     if m.goal is not None and sensors["bend_angle"] >= bend - c.settings.tolerances["angle"]:
@@ -146,7 +140,7 @@ def pull_up_rear(c: Context, sensors: Sensors):
 
 
 STAGES = (
-    Stage(climb_counterweight),
+    Stage(counterweight),
     Stage(lift_front, memory=lambda c, s: Lift()),
     Stage(approach),
     Stage(land_front, odometry="rear", memory=lambda c, s: Landing(start_pitch=s["incl_rear_pitch"])),
