@@ -4,7 +4,9 @@
   5 rear pulled up (pos 5).
 
 The climb's speeds are its own ([climb] in the settings): faster than the other modes' (the
-drives have the torque and force for it, and the loops, designed for 30 ms of delay, follow)."""
+drives have the torque and force for it, and the loops, designed for 30 ms of delay, follow).
+The counterweight, shared with the descent, keeps the common extension rate: extended faster,
+the rear wheels rolling back with it left the vehicle rocking on its soft wheel loops."""
 from __future__ import annotations
 
 import math
