@@ -17,8 +17,7 @@ class PID:
         self.integral = 0.0
 
     def take_over(self, force: float) -> None:
-        """The integral takes on `force` (a feedforward that ends, or, negative, one that starts),
-        so the output does not jump."""
+        """The integral takes on `force`, a feedforward that ends, so the output does not jump."""
         if self.gains.ki > 0:
             bound = self.limit / self.gains.ki
             self.integral = min(max(self.integral + force / self.gains.ki, -bound), bound)
