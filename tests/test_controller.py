@@ -15,6 +15,7 @@ from controller.modes import STAGES, descent
 from controller.modes.climb import Landing
 from controller.modes.descent import Watch
 from controller.modes.ditch import Gap
+from controller.modes.selection import Selection, drivable_ahead
 from controller.stage import (DITCH_CROSSING, EMERGENCY_STOP, NOMINAL, STEP_CLIMB, STEP_DESCENT, Context,
                               DitchObstacle, DropObstacle, NextStage, Stay, StepObstacle, Switch)
 from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES
@@ -179,6 +180,14 @@ class LosingReadings(StandInVehicle):
         if self.count % 10 == 5:
             s["range_2"] = RANGE_MAX
         return s
+
+
+@pytest.mark.parametrize("lower,drivable", [(0.0, True), (-0.35, False)])
+def test_the_terrain_ahead_is_judged_from_where_the_front_wheels_stand(lower, drivable):
+    # the front wheels at an edge whose upper side rangefinder 2 no longer sweeps: a profile
+    # level in itself, `lower` below the wheels
+    selection = Selection(terrain=[(1.25 + 0.02 * i, lower) for i in range(10)], hit_from_front=(0.05, lower))
+    assert drivable_ahead(settings(), selection) == drivable
 
 
 def test_a_single_lost_reading_does_not_switch_the_mode():

@@ -126,12 +126,18 @@ def test_a_15_deg_ramp_is_driven_in_nominal_mode_at_friction_03(rise):
     assert result["modes_visited"] == ["nominal"]
 
 
-def test_a_drop_close_behind_a_ditch_is_descended():
+@pytest.mark.parametrize("ditch_x,algorithm,latency", [(OBSTACLE_X, "gauss-seidel", 0.0), (2.5, "jacobi", 0.02)],
+                         ids=["gs", "jacobi-20ms"])
+def test_a_drop_close_behind_a_ditch_is_descended(ditch_x, algorithm, latency):
     # a 0.5 m x 0.6 m ditch, 1.2 m of level ground (the retracted vehicle's length), a 0.35 m drop:
     # the descent took the ditch's near edge for the drop's (the selection kept its edge only in
-    # nominal), and its counterweight, pushed out, put the rear wheels back into the ditch
-    result = closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.6, "width": 0.5}, friction=0.5,
-                         end_time=70.0, more=[{"type": "descent", "x": OBSTACLE_X + 1.7, "depth": 0.35}])
+    # nominal), and its counterweight, pushed out, put the rear wheels back into the ditch; in Jacobi
+    # order the ditch crossing ended with the front wheels at the drop's edge and rangefinder 2's
+    # profile held only the lower level: taken for level ground, it was driven over in nominal
+    # (scenarios/ditch_then_drop.toml, the ditch at 2.5 m)
+    result = closed_loop({"type": "ditch", "x": ditch_x, "depth": 0.6, "width": 0.5}, friction=0.5,
+                         end_time=70.0, more=[{"type": "descent", "x": ditch_x + 1.7, "depth": 0.35}],
+                         algorithm=algorithm, latency=latency)
     check(result, "completed")
 
 

@@ -23,6 +23,7 @@ class Selection:
     count: int = 0
     edge_seen_x: float | None = None
     terrain: list[tuple[float, float]] = field(default_factory=list)   # beam 2's hit points (x, height) [m]
+    hit_from_front: tuple[float, float] | None = None   # beam 2's hit now, from the front wheels' contact (dx, dz) [m]
     height: float = 0.0               # the middle axle's height, dead-reckoned from the odometry and its pitch [m]
     travelled: float | None = None    # the odometry at the last period
 
@@ -44,6 +45,9 @@ def track_terrain(settings: Settings, selection: Selection, middle_x: float, sen
     front_x = middle_x + (settings.vehicle.axle_spacing + sensors["ext_front"]) * math.cos(sensors["incl_front_pitch"])
     while terrain and terrain[0][0] < front_x:
         terrain.pop(0)
+    reach = settings.vehicle.axle_spacing + sensors["ext_front"]
+    selection.hit_from_front = None if not e2.hit else (
+        e2.x - reach * math.cos(sensors["incl_front_pitch"]), e2.H - reach * math.sin(sensors["incl_front_pitch"]))
     if not e2.hit:
         return
     if abs(e2.H) <= settings.thresholds["ground"]:   # kept in every mode: a drop can follow a maneuver
@@ -58,9 +62,17 @@ def drivable_ahead(settings: Settings, selection: Selection) -> bool:
     steeper than the steepest ramp the vehicle drives (ramp_max): level ground or a ramp, not the
     wall of a step nor the edge of a drop, where the hit point stays put while its height changes
     or jumps ahead and down. A ramp's heights (formula (1), in the world's vertical) exceed the
-    step and depression thresholds; it is driven in nominal mode all the same."""
+    step and depression thresholds; it is driven in nominal mode all the same.
+    The ground from the front wheels to the hit point counts too, from this period's readings
+    alone (the datum drifts): an edge the front wheels have just reached leaves only the lower
+    level's points in the profile (ditch_then_drop in Jacobi order: 0.35 m below the wheels, a
+    level profile, driven over the edge in nominal)."""
     steepest = math.tan(settings.thresholds["ramp_max"])
     terrain = selection.terrain
+    if selection.hit_from_front is not None:
+        dx, dz = selection.hit_from_front
+        if abs(dz) > steepest * max(dx, 0.0):
+            return False
     return len(terrain) >= 2 and all(abs(z1 - z0) <= steepest * abs(x1 - x0)
                                      for (x0, z0), (x1, z1) in zip(terrain, terrain[1:]))
 
