@@ -189,6 +189,25 @@ def test_capability_targets(obstacle, expected, friction):
     check(closed_loop({**obstacle, "x": OBSTACLE_X}, friction, end_time=90.0), expected)
 
 
+def movement_after_stop(scenario, algorithm: str = "gauss-seidel", hold: float = 10.0) -> dict:
+    """Run until `hold` seconds after the mode became emergency stop: when (t), where (x) and how
+    far the middle axle moved from there at most (moved)."""
+    settings = load_settings(scenario.params, scenario.speed)
+    stop = {}
+
+    def on_row(t, row):
+        if row["mode"] == MODES.index("emergency_stop"):
+            stop.setdefault("t", t)
+            stop.setdefault("x", row["x"])
+            stop["moved"] = max(stop.get("moved", 0.0), abs(row["x"] - stop["x"]))
+            stop["last"] = t
+
+    simulate_standalone(scenario, Controller(settings), settings.period, on_row,
+                        should_stop=lambda: "t" in stop and stop["last"] >= stop["t"] + hold, algorithm=algorithm)
+    assert stop["last"] >= stop["t"] + hold - 1e-9
+    return stop
+
+
 def test_an_emergency_stop_on_a_10_deg_ramp_does_not_roll_down_it():
     # a 0.70 m step stands on a 10 deg ramp: the vehicle stops on the slope at friction 0.3. The
     # wheel regulators' integrals carry its weight there; cleared at the halt, it rolled 0.62 m
@@ -199,19 +218,7 @@ def test_an_emergency_stop_on_a_10_deg_ramp_does_not_roll_down_it():
                                    "terrain": {"friction": 0.3, "obstacles": [
                                        {"type": "ramp", "x": 1.5, "length": 2.5, "rise": rise},
                                        {"type": "step", "x": 4.0, "height": 0.70}]}}, source="test")
-    settings = load_settings(scenario.params, scenario.speed)
-    stop = {}
-
-    def on_row(t, row):
-        if row["mode"] == MODES.index("emergency_stop"):
-            stop.setdefault("t", t)
-            stop.setdefault("x", row["x"])
-            stop["moved"] = max(stop.get("moved", 0.0), abs(row["x"] - stop["x"]))
-            stop["last"] = t
-
-    simulate_standalone(scenario, Controller(settings), settings.period, on_row,
-                        should_stop=lambda: "t" in stop and stop["last"] >= stop["t"] + 10.0)
-    assert stop["last"] >= stop["t"] + 10.0 - 1e-9
+    stop = movement_after_stop(scenario)
     assert stop["moved"] < 0.10, stop
 
 
@@ -222,17 +229,5 @@ def test_the_emergency_stop_holds_on_level_ground_in_jacobi_order_with_20_ms_of_
                                    "terrain": {"friction": 0.3,
                                                "obstacles": [{"type": "descent", "x": OBSTACLE_X, "depth": 1.0}]},
                                    "sensors": {"latency": 0.02}}, source="test")
-    settings = load_settings(scenario.params, scenario.speed)
-    stop = {}
-
-    def on_row(t, row):
-        if row["mode"] == MODES.index("emergency_stop"):
-            stop.setdefault("t", t)
-            stop.setdefault("x", row["x"])
-            stop["moved"] = max(stop.get("moved", 0.0), abs(row["x"] - stop["x"]))
-            stop["last"] = t
-
-    simulate_standalone(scenario, Controller(settings), settings.period, on_row,
-                        should_stop=lambda: "t" in stop and stop["last"] >= stop["t"] + 10.0, algorithm="jacobi")
-    assert stop["last"] >= stop["t"] + 10.0 - 1e-9
+    stop = movement_after_stop(scenario, algorithm="jacobi")
     assert stop["moved"] < 0.05, stop
