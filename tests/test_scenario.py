@@ -105,14 +105,6 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize("label, text, key, message", BAD, ids=[b[0] for b in BAD])
-def test_bad_scenario_names_file_and_key(tmp_path, label, text, key, message):
-    path = write(tmp_path, text)
-    with pytest.raises(ConfigError) as caught:
-        load_scenario(path)
-    assert caught.value.source == str(path)
-    assert caught.value.key == key
-    assert message in str(caught.value)
 
 
 def test_profile_and_obstacles_together_are_refused(tmp_path):
@@ -157,8 +149,10 @@ BAD_3D = [
 ]
 
 
-@pytest.mark.parametrize("label, text, key, message, csv", BAD_3D, ids=[b[0] for b in BAD_3D])
-def test_bad_3d_terrain_names_file_and_key(tmp_path, label, text, key, message, csv):
+@pytest.mark.parametrize("label, text, key, message, csv", [(*bad, None) for bad in BAD] + BAD_3D,
+                         ids=[b[0] for b in BAD + BAD_3D])
+def test_bad_scenario_names_file_and_key(tmp_path, label, text, key, message, csv):
+    """A broken scenario (a 3D terrain's heightmap CSV beside it, where given) names its file and key."""
     if csv is not None:
         (tmp_path / "relief.csv").write_text(csv)
     path = write(tmp_path, text)
