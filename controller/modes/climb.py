@@ -39,7 +39,7 @@ def lift_front(c: Context, sensors: Sensors):
             m.height = max(m.height, e.H)
             lift = min(1.0, (m.height + cl["lift_clearance"]) / c.front_length(sensors))
             m.goal = math.asin(lift)   # the front module's pitch, in the world's vertical
-    if m.height > th["stop_height"] + cl["height_tolerance"] or sensors["incl_rear_pitch"] > cl["tip_pitch"]:
+    if m.height > th["stop_height"] or sensors["incl_rear_pitch"] > cl["tip_pitch"]:
         return None, EMERGENCY          # too high to climb, or the vehicle starts tipping back
     if m.goal is not None and m.bend is None:
         # Frozen once: a goal that kept following the middle module's pitch would, through the
