@@ -11,16 +11,17 @@ from controller import Controller, load_settings
 from cosim.outcome import OutcomeMonitor
 from cosim.standalone import simulate_standalone
 from interface.scenario import scenario_from_dict
-from interface.signals import MODES
+from interface.signals import MODES, SENSOR_NAMES
 
 OBSTACLE_X = 2.0
 
 
 def closed_loop(obstacle: dict, friction: float, end_time: float = 60.0, algorithm: str = "gauss-seidel",
-                latency: float = 0.0) -> dict:
-    far = obstacle["x"] + obstacle.get("width", 0.0)
+                latency: float = 0.0, more: list[dict] = ()) -> dict:
+    """One run over `obstacle` (and `more` after it) until it ends; the goal 1.5 m past the last."""
+    far = max(o["x"] + o.get("width", o.get("length", 0.0)) for o in [obstacle, *more])
     scenario = scenario_from_dict({"name": "closed_loop", "end_time": end_time, "goal_x": far + 1.5, "speed": 0.3,
-                                   "terrain": {"friction": friction, "obstacles": [obstacle]},
+                                   "terrain": {"friction": friction, "obstacles": [obstacle, *more]},
                                    "sensors": {"latency": latency}}, source="test")
     settings = load_settings(scenario.params, scenario.speed)
     ctrl = Controller(settings)
@@ -85,12 +86,93 @@ def test_a_015_step_is_climbed_at_friction_03_in_jacobi_order_with_20_ms_of_late
                       latency=0.02), "completed")
 
 
+# -- the descent and the trench (issue 10) ----------------------------------------------------------
+def test_a_15_m_trench_is_crossed_at_friction_03():
+    # 1.5 m x 0.3 m: on the softened bend alone (the paper's tenfold gain drop) the middle axle fell
+    # instead of lowering, the front module tipped nose down and the climb out never began
+    check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.3, "width": 1.5}, friction=0.3, end_time=70.0),
+          "completed")
+
+
+def test_a_15_m_trench_is_crossed_in_jacobi_order_with_20_ms_of_latency():
+    check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.3, "width": 1.5}, friction=0.5, end_time=70.0,
+                      algorithm="jacobi", latency=0.02), "completed")
+
+
+def test_a_056_drop_is_descended_without_tipping_at_friction_03():
+    # the deepest drop of the envelope, kept while the lowering changed for the trench: a stiffer
+    # bend gain (0.4 instead of the tenfold drop) tipped it over at every friction; a rear module
+    # retracted while its wheels are still up pitches the vehicle towards asin(0.56 / 0.6) = 69 deg
+    result = closed_loop({"type": "descent", "x": OBSTACLE_X, "depth": 0.56}, friction=0.3)
+    check(result, "completed")
+    assert result["max_abs_pitch"] < math.radians(50)
+
+
+def test_a_10_m_trench_too_narrow_to_climb_out_of_is_an_emergency_stop_short_of_the_edge():
+    # 1.0 m x 0.3 m: the front wheels meet the far wall before the middle axle is over the near
+    # edge; driven into, it tipped over
+    check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.3, "width": 1.0}, friction=0.5, end_time=20.0),
+          "emergency_stop")
+
+
+# -- ramps (issue 10) ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("rise", [0.5359, -0.5359], ids=["up", "down"])
+def test_a_15_deg_ramp_is_driven_in_nominal_mode_at_friction_03(rise):
+    # 2 m along x: rangefinder 2's heights on the slope (0.05 m ahead of its foot, 0.27 m on it)
+    # exceed the step and depression thresholds; the climb and the descent took it for a step and a
+    # drop and ended in a timeout and an emergency stop
+    result = closed_loop({"type": "ramp", "x": OBSTACLE_X, "length": 2.0, "rise": rise}, friction=0.3, end_time=40.0)
+    check(result, "completed")
+    assert result["modes_visited"] == ["nominal"]
+
+
+def test_a_drop_close_behind_a_ditch_is_descended():
+    # a 0.5 m x 0.6 m ditch, 1.2 m of level ground (the retracted vehicle's length), a 0.35 m drop:
+    # the descent took the ditch's near edge for the drop's (the selection kept its edge only in
+    # nominal), and its counterweight, pushed out, put the rear wheels back into the ditch
+    result = closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.6, "width": 0.5}, friction=0.5,
+                         end_time=70.0, more=[{"type": "descent", "x": OBSTACLE_X + 1.7, "depth": 0.35}])
+    check(result, "completed")
+
+
+def level_sensors(settings, pitch: float, bend: float = 0.0, ext_front: float = 0.0, ext_rear: float = 0.0) -> dict:
+    """The sensors of a still vehicle in this configuration, its middle module pitched by `pitch`,
+    every beam reading the range it has on level ground."""
+    v = settings.vehicle
+    sensors = dict.fromkeys(SENSOR_NAMES, 0.0)
+    for i, finder in enumerate(v.rangefinders, 1):
+        sensors[f"range_{i}"] = v.wheel_radius / math.sin(finder.angle)
+    sensors.update(incl_rear_pitch=pitch, incl_front_pitch=pitch + bend, bend_angle=bend, ext_front=ext_front,
+                   ext_rear=ext_rear)
+    return sensors
+
+
+@pytest.mark.parametrize("pitch_deg,bend_deg,ext_front,ext_rear,stops", [
+    (50.0, 0.0, 0.0, 0.0, False),    # straight and retracted: tips nose up at 71.6 deg
+    (-50.0, 0.0, 0.0, 0.0, False),
+    (60.0, 0.0, 0.0, 0.0, True),     # past 71.6 - 10 (margin) - 5 (guard)
+    (-60.0, 0.0, 0.0, 0.0, True),
+    (30.0, 90.0, 0.2, 0.0, True),    # the front raised and extended, the rear in: tips back at 40.6 deg
+    (-30.0, -90.0, 0.2, 0.0, True),  # the front bent down and extended: tips forward at 15.3 deg
+    (30.0, 90.0, 0.2, 0.2, False),   # the rear out as the counterweight: 48.8 deg
+])
+def test_the_pitch_guard_stops_short_of_the_tipping_limit_of_the_frame_as_it_is(pitch_deg, bend_deg, ext_front,
+                                                                                 ext_rear, stops):
+    scenario = scenario_from_dict({"name": "guard", "end_time": 1.0, "goal_x": 5.0, "speed": 0.3,
+                                   "terrain": {"friction": 0.5, "obstacles": []}}, source="test")
+    settings = load_settings(scenario.params, scenario.speed)
+    sensors = level_sensors(settings, math.radians(pitch_deg), math.radians(bend_deg), ext_front, ext_rear)
+    mode = Controller(settings).step(0.0, sensors)["mode"]
+    assert (MODES[mode] == "emergency_stop") == stops, MODES[mode]
+
+
 TARGETS = [
     ({"type": "step", "height": 0.10}, "completed"),
     ({"type": "step", "height": 0.40}, "completed"),
     ({"type": "step", "height": 0.50}, "completed"),
     ({"type": "descent", "depth": 0.25}, "completed"),
     ({"type": "descent", "depth": 0.50}, "completed"),
+    ({"type": "descent", "depth": 0.56}, "completed"),
     ({"type": "ditch", "depth": 0.6, "width": 0.3}, "completed"),
     ({"type": "ditch", "depth": 0.6, "width": 0.5}, "completed"),
     ({"type": "ditch", "depth": 0.6, "width": 0.7}, "completed"),
