@@ -70,7 +70,10 @@ class Drives:
         self.bend_active = False
         self.started = False
 
-    def step(self, task: Task, sensors: Mapping[str, float]) -> dict[str, float]:
+    def step(self, task: Task, sensors: Mapping[str, float], turn: float = 0.0) -> dict[str, float]:
+        """The commands for one period; `turn` [rad/s] > 0 turns left by skid steering (the heading
+        hold, controller/heading.py): every driven left wheel's speed task lowered by turn track / 2,
+        every right one's raised."""
         s, v = self.settings, self.settings.vehicle
         r = v.wheel_radius
         if not self.started:  # set points start where the drives are
@@ -121,8 +124,9 @@ class Drives:
         # the driven wheels share the vehicle's mass.
         driven = [group for group in GROUPS if task.wheels.get(group) is not None]
         share = v.wheel_inertia + v.mass / (2 * len(driven)) * r ** 2 if driven else 0.0
+        steer = turn * v.track / 2 / r
         for group in GROUPS:
-            for i in GROUP_WHEELS[group]:
+            for i, side in zip(GROUP_WHEELS[group], (-1.0, 1.0)):   # left, right
                 pid = self.wheel_pids[i]
                 if task.wheels_afresh:
                     pid.reset()
@@ -131,6 +135,6 @@ class Drives:
                     commands[WHEEL_TORQUES[i]] = 0.0
                 else:
                     ahead = share * self.speed_ramps[group].rate / r
-                    torque = pid.step(omega[group] - sensors[WHEEL_SPEEDS[i]]) + ahead
+                    torque = pid.step(omega[group] + side * steer - sensors[WHEEL_SPEEDS[i]]) + ahead
                     commands[WHEEL_TORQUES[i]] = min(max(torque, -v.wheel_torque_max), v.wheel_torque_max)
         return {name: commands[name] for name in COMMAND_NAMES}

@@ -123,8 +123,13 @@ def loop(model: PlantModel, gains: Gains, delay: int, period: float = PERIOD):
 
 
 def margins(model: PlantModel, gains: Gains, delay: int, period: float = PERIOD) -> Margins:
+    return margins_of(loop(model, gains, delay, period), period)
+
+
+def margins_of(L, period: float = PERIOD) -> Margins:
+    """The margins of an open loop L(z) (a function of z = exp(j w T))."""
     w = np.logspace(-2, math.log10(math.pi / period * 0.999), 4000)
-    Lw = loop(model, gains, delay, period)(np.exp(1j * w * period))
+    Lw = L(np.exp(1j * w * period))
     magnitude, phase = np.abs(Lw), np.unwrap(np.angle(Lw))
     pm, wc = math.inf, math.nan
     for i in np.nonzero(np.diff(np.sign(magnitude - 1.0)))[0]:
@@ -183,6 +188,92 @@ def designed_gains(params: Mapping[str, Mapping[str, Any]]) -> dict[str, Gains]:
     return {name: design(models[0]) for name, models in plant_models(params).items()}
 
 
+# -- the heading loop (controller/heading.py) ---------------------------------------------------
+# Its command is a turn rate u [rad/s]: the left wheels' ground speed task lowered by u track / 2,
+# the right ones' raised by as much. Skid steering turns the vehicle at eta u, eta <= 1 (1: the
+# wheels roll without slip, the kinematic limit; the wheels that scrub sideways make it less).
+# Plant: the closed wheel speed loop (its design delay inside) on the gripping wheel, times eta,
+# integrated to a heading; the gyro that measures it is delayed as the wheel speeds are. The
+# regulator is a PI on the heading error (u = kp e + ki T sum(e)), its zero at wc / HEADING_PI_ZERO,
+# designed at HEADING_EFFICIENCY and checked from half of it to three times.
+# The plant's skid steering is far from kinematic: the regularised friction holds the wheels
+# sideways like a stiff damper, and turning the vehicle makes the front and rear pairs slide
+# sideways. Measured on a 10 deg side slope at friction 0.5, all six wheels driven, 0.3 m/s: a
+# steady turn rate task of 0.019 rad/s turns the vehicle at 0.0011 rad/s, eta 0.06. With fewer
+# wheels on the ground (a module lifted) fewer scrub, and eta rises: the design takes 0.1, and
+# keeps the loop stable to eta 0.3 (3 deg of phase margin left there at 30 ms); at eta 1 (wheels
+# that do not scrub) it would not be.
+HEADING_EFFICIENCY = 0.1
+HEADING_PI_ZERO = 6.0
+HEADING_GAIN_MARGIN_DB = 10.0  # and this much gain margin at DESIGN_DELAY: the closed wheel loop's peak near
+                               # its own crossover makes a second gain crossover there
+HEADING_EFFICIENCIES = (0.05, 0.1, 0.2, 0.3)   # checked at these
+
+
+def heading_polynomials(params: Mapping[str, Mapping[str, Any]], gains: Gains, delay: int, efficiency: float = 1.0,
+                        period: float = PERIOD) -> tuple[np.ndarray, np.ndarray]:
+    """Numerator and denominator in z of the heading loop, broken at the turn rate command."""
+    wheel = plant_models(params)["wheel"][1]             # the gripping wheel
+    wg = designed_gains(params)["wheel"]
+    rate = signal.cont2discrete(([1.0], [wheel.inertia, wheel.damping]), period, method="zoh")
+    nv, dv = np.ravel(rate[0]), np.ravel(rate[1])
+    pi_den = np.array([1.0, -1.0])
+    wheel_pi = np.array([wg.kp + wg.ki * period, -wg.kp])
+    heading_pi = np.array([gains.kp + gains.ki * period, -gains.kp])
+    # the true wheel speed over its task: C P / (1 + C P z^-n), times z^n over z^n
+    closed_den = np.polyadd(np.polymul(np.polymul(pi_den, dv), np.r_[1.0, np.zeros(delay)]), np.polymul(wheel_pi, nv))
+    closed_num = np.polymul(wheel_pi, nv)
+    # the gyro's z^-n cancels the z^n; the heading integrated as the controller does, T z / (z - 1)
+    num = efficiency * np.polymul(np.polymul(heading_pi, closed_num), [period, 0.0])
+    den = np.polymul(np.polymul(pi_den, closed_den), pi_den)
+    return num, den
+
+
+def heading_margins(params: Mapping[str, Mapping[str, Any]], gains: Gains, delay: int, efficiency: float = 1.0,
+                    period: float = PERIOD) -> Margins:
+    num, den = heading_polynomials(params, gains, delay, efficiency, period)
+    return margins_of(lambda z: np.polyval(num, z) / np.polyval(den, z), period)
+
+
+def heading_stable(params: Mapping[str, Mapping[str, Any]], gains: Gains, delay: int, efficiency: float = 1.0,
+                   period: float = PERIOD) -> bool:
+    num, den = heading_polynomials(params, gains, delay, efficiency, period)
+    characteristic = np.polyadd(den, num)
+    return bool(np.all(np.abs(np.roots(np.trim_zeros(characteristic, "f"))) < 1.0))
+
+
+def heading_gains_for(crossover: float) -> Gains:
+    kp = crossover / HEADING_EFFICIENCY      # |kp eta / (j wc)| = 1
+    return Gains(kp=kp, ki=kp * crossover / HEADING_PI_ZERO, kd=0.0)
+
+
+def design_heading(params: Mapping[str, Mapping[str, Any]], delay: int = DESIGN_DELAY,
+                   phase_margin_deg: float = PHASE_MARGIN_DEG) -> Gains:
+    """The heading PI with the highest crossover that keeps `phase_margin_deg` and
+    HEADING_GAIN_MARGIN_DB at `delay`."""
+    low, high = 1e-2, math.pi / PERIOD
+    for _ in range(40):
+        wc = math.sqrt(low * high)
+        g = heading_gains_for(wc)
+        m = heading_margins(params, g, delay, HEADING_EFFICIENCY)
+        ok = heading_stable(params, g, delay, HEADING_EFFICIENCY) and m.phase_deg >= phase_margin_deg and m.gain_db >= HEADING_GAIN_MARGIN_DB
+        low, high = (wc, high) if ok else (low, wc)
+    return rounded(heading_gains_for(low))
+
+
+def heading_report(params: Mapping[str, Mapping[str, Any]], gains: Gains | None = None) -> str:
+    g = gains or design_heading(params)
+    lines = [f"[pid.heading]  kp = {g.kp:g}  ki = {g.ki:g}  kd = {g.kd:g}  (turn rate [rad/s] per heading error [rad])"]
+    for efficiency in HEADING_EFFICIENCIES:
+        lines.append(f"  skid steering efficiency {efficiency:g}:")
+        for delay in range(DESIGN_DELAY + 1):
+            m = heading_margins(params, g, delay, efficiency)
+            verdict = "stable" if heading_stable(params, g, delay, efficiency) else "UNSTABLE"
+            lines.append(f"    delay {delay * PERIOD * 1e3:4.0f} ms: phase margin {m.phase_deg:6.1f} deg, "
+                         f"gain margin {m.gain_db:6.1f} dB, crossover {m.crossover:6.2f} rad/s, {verdict}")
+    return "\n".join(lines)
+
+
 def report(params: Mapping[str, Mapping[str, Any]], gains: Mapping[str, Gains] | None = None) -> str:
     gains = gains or designed_gains(params)
     lines = [f"period {PERIOD} s; designed for {PHASE_MARGIN_DEG:g} deg phase margin at {DESIGN_DELAY * PERIOD * 1e3:g} ms "
@@ -204,3 +295,4 @@ def report(params: Mapping[str, Mapping[str, Any]], gains: Mapping[str, Gains] |
 if __name__ == "__main__":
     from interface.vehicle import load_vehicle
     print(report(load_vehicle()))
+    print(heading_report(load_vehicle()))

@@ -38,6 +38,7 @@ class Vehicle:
     mass: float             # the whole vehicle [kg]
     wheel_inertia: float    # a wheel's spin inertia [kg m^2]
     gravity: float          # [m/s^2]
+    track: float            # left to right wheel centre distance [m]
 
     @property
     def spacing_max(self) -> float:
@@ -65,9 +66,11 @@ class Settings:
     climb: dict[str, float]
     descent: dict[str, float]
     ditch: dict[str, float]
+    heading: dict[str, float]
     wheel_gains: Gains
     bend_gains: Gains
     extension_gains: Gains
+    heading_gains: Gains
     source: str
 
 
@@ -93,9 +96,10 @@ def load_settings(vehicle_params: Mapping[str, Mapping[str, Any]], speed: float,
         stage_timeout=merged["stage_timeout"], vehicle=vehicle,
         thresholds=_scaled(merged["thresholds"], r), speeds=_scaled(merged["speeds"], r),
         tolerances=_scaled(merged["tolerances"], r), climb=_scaled(merged["climb"], r),
-        descent=_scaled(merged["descent"], r), ditch=_scaled(merged["ditch"], r),
+        descent=_scaled(merged["descent"], r), ditch=_scaled(merged["ditch"], r), heading=_scaled(merged["heading"], r),
         wheel_gains=Gains(**merged["pid"]["wheel"]), bend_gains=Gains(**merged["pid"]["bend"]),
-        extension_gains=Gains(**merged["pid"]["extension"]), source=str(source))
+        extension_gains=Gains(**merged["pid"]["extension"]), heading_gains=Gains(**merged["pid"]["heading"]),
+        source=str(source))
 
 
 def _validate(table: Mapping[str, Any], source: str | Path) -> None:
@@ -105,7 +109,7 @@ def _validate(table: Mapping[str, Any], source: str | Path) -> None:
     if not isinstance(table["confirm_samples"], int):
         raise ConfigError(source, "confirm_samples", "expected an integer")
     check_range(table["stage_timeout"], 0.1, 3600.0, source, "stage_timeout")
-    for name in ("wheel", "bend", "extension"):
+    for name in ("wheel", "bend", "extension", "heading"):
         for key in ("kp", "ki", "kd"):
             check_range(table["pid"][name][key], 0.0, None, source, f"pid.{name}.{key}")
     check_range(table["thresholds"]["stop_height"], 0.0, None, source, "thresholds.stop_height")
@@ -125,7 +129,8 @@ def _vehicle(params: Mapping[str, Mapping[str, Any]]) -> Vehicle:
         rangefinders=tuple(Rangefinder(s[f"range_{i}_mount_x"], math.radians(s[f"range_{i}_angle_deg"]))
                            for i in (1, 2, 3)),
         module_length=v["module_length"], module_height=v["module_height"],
-        mass=vehicle_mass(v), wheel_inertia=wheel_spin_inertia(v), gravity=params["solver"]["gravity"])
+        mass=vehicle_mass(v), wheel_inertia=wheel_spin_inertia(v), gravity=params["solver"]["gravity"],
+        track=v["track"])
 
 
 def _scaled(table: Mapping[str, float], r: float) -> dict[str, float]:

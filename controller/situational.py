@@ -14,6 +14,7 @@ from typing import Any
 
 from .drives import Drives, Task, wheel_group_speed
 from .estimates import diagnostics, estimates
+from .heading import HeadingHold
 from .modes import STAGES
 from .modes.selection import Selection, select
 from .settings import Settings, Vehicle
@@ -49,6 +50,7 @@ class Controller:
         self.settings = settings
         self.period = settings.period       # the controller's declared period [s]
         self.drives = Drives(settings)
+        self.heading = HeadingHold(settings)
         self.state = State()
 
     # -- the control step --------------------------------------------------------------------
@@ -68,7 +70,8 @@ class Controller:
         if switch is not None:
             self.enter(switch, t)
         task = self.stage_task(t, sensors)                         # step 3
-        commands = self.drives.step(task, sensors)                 # steps 4-6: (3), errors, PID
+        turn = self.heading.step(st.mode, sensors)                 # the heading hold's skid steering
+        commands = self.drives.step(task, sensors, turn)           # steps 4-6: (3), errors, PID
         st.previous = dict(sensors)
         return {**commands, **diagnostics(st.mode, st.stage, found)}
 

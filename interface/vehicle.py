@@ -177,6 +177,19 @@ def tipping_pitch(vehicle: Mapping[str, Any], bend: float = 0.0, ext_front: floa
     return nose_up, nose_down
 
 
+def tipping_roll(vehicle: Mapping[str, Any], bend: float = 0.0, ext_front: float = 0.0,
+                 ext_rear: float = 0.0) -> float:
+    """The static tipping angle about the side [rad] of the vehicle held rigid in a configuration
+    (as tipping_pitch): the middle module's roll, either way, at which the centre of mass passes
+    over the line through the downhill wheels' contacts, half the track to the side and one wheel
+    radius below the axles, normal to the middle module. The masses sit at the axles, so the
+    centre of mass lies on the vehicle's middle plane at the height tipping_pitch takes; a raised
+    front lifts it (90 deg and extended: 32.7 deg instead of 56.3)."""
+    spacing, r = vehicle["axle_spacing"], vehicle["wheel_radius"]
+    com_z = (spacing + ext_front) * math.sin(bend) / 3.0   # the front axle's height above the middle's, a third
+    return math.atan2(vehicle["track"] / 2.0, com_z + r)
+
+
 # Dynamics (a drive's reaction, an impact, the contacts' give) take some of the static angle: a
 # run's pitch must stay this far short of the static tipping angle of its configuration.
 TIPPING_MARGIN = math.radians(10.0)

@@ -249,11 +249,14 @@ def test_a_single_lost_reading_does_not_switch_the_mode():
         assert out["mode"] == NOMINAL
 
 
-def test_roll_beyond_the_limit_is_an_emergency_stop():
+@pytest.mark.parametrize("roll_deg,stops", [(20.0, False), (-40.0, False), (42.0, True), (-42.0, True)])
+def test_roll_past_the_roll_guard_is_an_emergency_stop(roll_deg, stops):
+    # retracted and straight the vehicle tips about its side at atan(0.3 / 0.2) = 56.3 deg; the
+    # guard stops 10 (margin) + 5 (guard) deg short of it, at 41.3 deg
     ctrl = Controller(settings())
     sensors = LevelVehicle(FLAT).sensors()
-    sensors["incl_rear_roll"] = math.radians(20)
-    assert ctrl.step(0.0, sensors)["mode"] == EMERGENCY_STOP
+    sensors["incl_rear_roll"] = math.radians(roll_deg)
+    assert (ctrl.step(0.0, sensors)["mode"] == EMERGENCY_STOP) == stops
 
 
 # -- the step climb's first stages from the rangefinders ---------------------------------------------

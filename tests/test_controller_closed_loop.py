@@ -166,6 +166,23 @@ def test_the_pitch_guard_stops_short_of_the_tipping_limit_of_the_frame_as_it_is(
     assert (MODES[mode] == "emergency_stop") == stops, MODES[mode]
 
 
+@pytest.mark.parametrize("roll_deg,bend_deg,ext_front,stops", [
+    (40.0, 0.0, 0.0, False),    # straight and retracted: tips over the side at 56.3 deg
+    (42.0, 0.0, 0.0, True),     # past 56.3 - 10 (margin) - 5 (guard)
+    (-42.0, 0.0, 0.0, True),
+    (15.0, 90.0, 0.2, False),   # the front raised and extended lifts the centre of mass: tips at 32.7 deg
+    (-19.0, 90.0, 0.2, True),
+])
+def test_the_roll_guard_stops_short_of_the_tipping_limit_about_the_side(roll_deg, bend_deg, ext_front, stops):
+    scenario = scenario_from_dict({"name": "guard", "end_time": 1.0, "goal_x": 5.0, "speed": 0.3,
+                                   "terrain": {"friction": 0.5, "obstacles": []}}, source="test")
+    settings = load_settings(scenario.params, scenario.speed)
+    sensors = level_sensors(settings, 0.0, math.radians(bend_deg), ext_front, 0.0)
+    sensors["incl_rear_roll"] = math.radians(roll_deg)
+    mode = Controller(settings).step(0.0, sensors)["mode"]
+    assert (MODES[mode] == "emergency_stop") == stops, MODES[mode]
+
+
 TARGETS = [
     ({"type": "step", "height": 0.10}, "completed"),
     ({"type": "step", "height": 0.40}, "completed"),

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from interface.vehicle import load_vehicle, tipping_pitch
+from interface.vehicle import load_vehicle, tipping_pitch, tipping_roll
 
 VEHICLE = load_vehicle()["vehicle"]
 
@@ -52,3 +52,21 @@ def test_a_raised_front_tips_sooner_and_an_extended_rear_later():
     counterweight = tipping_pitch(VEHICLE, math.radians(90), 0.2, 0.2)[0]
     assert raised < counterweight < nominal
     assert math.degrees(raised) == pytest.approx(40.6, abs=0.1)
+
+
+@pytest.mark.parametrize("bend_deg, ext_front, ext_rear", [(0, 0, 0), (50, 0.1, 0.2), (90, 0.2, 0), (-41, 0.2, 0.2)])
+def test_at_the_tipping_roll_the_centre_of_mass_stands_over_the_downhill_wheels(bend_deg, ext_front, ext_rear):
+    # the vehicle's cross-section rolled by the angle: the contact half the track to the side and
+    # a wheel radius below the axles, the centre of mass (masses at the axles) on the middle plane
+    bend, r, half_track = math.radians(bend_deg), VEHICLE["wheel_radius"], VEHICLE["track"] / 2
+    com_height = (VEHICLE["axle_spacing"] + ext_front) * math.sin(bend) / 3   # above the axles, normal to the module
+    roll = tipping_roll(VEHICLE, bend, ext_front, ext_rear)
+
+    def lateral(point, angle):  # y in the world of a point (y, z) of the cross-section rolled by angle
+        return point[0] * math.cos(angle) - point[1] * math.sin(angle)
+    com, contact = (0.0, com_height), (-half_track, -r)
+    assert lateral(com, roll) == pytest.approx(lateral(contact, roll), abs=1e-12)
+    assert lateral(com, roll - math.radians(1)) > lateral(contact, roll - math.radians(1))
+    assert lateral(com, roll + math.radians(1)) < lateral(contact, roll + math.radians(1))
+    if bend_deg == 0:
+        assert math.degrees(roll) == pytest.approx(56.3, abs=0.05)

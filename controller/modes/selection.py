@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from interface.vehicle import TIPPING_MARGIN, tipping_pitch
+from interface.vehicle import TIPPING_MARGIN, tipping_pitch, tipping_roll
 
 from ..drives import Task
 from ..estimates import Estimate
@@ -67,15 +67,14 @@ def drivable_ahead(settings: Settings, selection: Selection) -> bool:
 
 def select(settings: Settings, selection: Selection, mode: int, time_in_stage: float, middle_x: float,
            sensors: Sensors, estimates: tuple[Estimate, Estimate, Estimate]) -> Switch | None:
-    """Step 2 of the control step: the mode to switch to, or None to stay. From any mode: roll
-    beyond the limit, pitch close to tipping (tipping), or a stage that has not ended within
-    stage_timeout, is the emergency stop.
+    """Step 2 of the control step: the mode to switch to, or None to stay. From any mode: pitch
+    or roll close to tipping (tipping), or a stage that has not ended within stage_timeout, is
+    the emergency stop.
     From nominal: the obstacle mode the estimates ask for, confirmed, unless the terrain ahead is
     drivable (drivable_ahead: a ramp)."""
     th = settings.thresholds
     track_terrain(settings, selection, middle_x, sensors, estimates[1])
-    if mode != EMERGENCY_STOP and (max(abs(sensors["incl_front_roll"]), abs(sensors["incl_rear_roll"]))
-                                   > th["roll_limit"] or tipping(settings, sensors)):
+    if mode != EMERGENCY_STOP and tipping(settings, sensors):
         return EMERGENCY
     if mode == EMERGENCY_STOP:
         return None
@@ -95,15 +94,20 @@ def select(settings: Settings, selection: Selection, mode: int, time_in_stage: f
 
 
 def tipping(settings: Settings, sensors: Sensors) -> bool:
-    """The pitch guard: the middle module's pitch (the rear inclinometer) within tip_guard of the
-    tipping limit of the frame's measured configuration -- its static tipping angle
-    (interface.vehicle.tipping_pitch) less TIPPING_MARGIN, in the direction it leans."""
+    """The pitch and roll guards: the middle module's pitch or roll (the rear inclinometer; the
+    rear module turns with it in both) within tip_guard of the tipping limit of the frame's
+    measured configuration -- its static tipping angle (interface.vehicle.tipping_pitch,
+    tipping_roll) less TIPPING_MARGIN, in the direction it leans. Retracted and straight the roll
+    guard stops at 56.3 - 10 - 5 = 41.3 deg, so every cross slope the terrain has (to 20 deg) is
+    driven; the front raised 90 deg and extended lifts the centre of mass: 17.7 deg."""
     v = settings.vehicle
-    nose_up, nose_down = tipping_pitch({"axle_spacing": v.axle_spacing, "wheel_radius": v.wheel_radius},
-                                       sensors["bend_angle"], sensors["ext_front"], sensors["ext_rear"])
-    pitch = sensors["incl_rear_pitch"]
-    limit = (nose_up if pitch > 0 else nose_down) - TIPPING_MARGIN
-    return abs(pitch) > limit - settings.thresholds["tip_guard"]
+    geometry = {"axle_spacing": v.axle_spacing, "wheel_radius": v.wheel_radius, "track": v.track}
+    configuration = (sensors["bend_angle"], sensors["ext_front"], sensors["ext_rear"])
+    nose_up, nose_down = tipping_pitch(geometry, *configuration)
+    pitch, roll = sensors["incl_rear_pitch"], sensors["incl_rear_roll"]
+    guard = TIPPING_MARGIN + settings.thresholds["tip_guard"]
+    return (abs(pitch) > (nose_up if pitch > 0 else nose_down) - guard
+            or abs(roll) > tipping_roll(geometry, *configuration) - guard)
 
 
 def classify(settings: Settings, e1: Estimate, e2: Estimate, width: float) -> int:
@@ -161,9 +165,10 @@ def obstacle_found(mode: int, edge_seen_x: float | None, middle_x: float, e1: Es
 def nominal(c: Context, sensors: Sensors):
     """Modules retracted, bend joint, front and middle wheels passive; the rear wheels drive. On a
     slope (either module pitched beyond the level tolerance) all six drive: on a 15 deg ramp at
-    friction 0.3 the rear pair alone has a third of the traction it needs (docs/envelope.md)."""
+    friction 0.3 the rear pair alone has a third of the traction it needs (docs/envelope.md). On a
+    side slope (rolled beyond it) too: the heading hold steers by all six (controller/heading.py)."""
     speed, level = c.settings.cruise_speed, c.settings.tolerances["level"]
-    if max(abs(sensors["incl_rear_pitch"]), abs(sensors["incl_front_pitch"])) > level:
+    if max(abs(sensors["incl_rear_pitch"]), abs(sensors["incl_front_pitch"]), abs(sensors["incl_rear_roll"])) > level:
         return Task(wheels={"front": speed, "middle": speed, "rear": speed}), STAY
     return Task(wheels={"rear": speed}), STAY
 
