@@ -8,10 +8,12 @@ trajectories hold (the new tree adds y, yaw and gyro_yaw_rate); the table gives 
 difference per case, then the medians of wall and CPU time of the flat case and their ratio,
 with the load average before and after.
 
-With --cases it runs instead the 3D cases of issue 11 with the existing controller (this tree
-only, standalone): 10 m straight on a 10 deg cross slope, a 0.30 m step at 20 and at 30 deg,
-a 0.10 m bump under the left wheels only (a heightmap), all at friction 0.5, and prints outcome,
-lateral drift, final heading, largest roll and pitch.
+With --cases it runs instead the 3D cases of issue 11 with this tree's controller (standalone):
+10 m straight on a 10 deg cross slope (with the heading hold; with it and the gyro's noise,
+0.002 rad/s, and a 0.005 rad/s bias; and without the hold, its gains zero), a 0.30 m step at 20
+and at 30 deg, a 0.10 m bump under the left wheels only (a heightmap), all at friction 0.5, and
+prints outcome, lateral drift, final heading, the largest heading on the way, largest roll and
+pitch.
 
     .venv/bin/python benchmarks/bench_terrain_3d.py [--repeats 5] [--baseline 244bf36]
     .venv/bin/python benchmarks/bench_terrain_3d.py --cases
@@ -78,11 +80,18 @@ def left_bump_heightmap(height: float = 0.10, x0: float = 2.5, length: float = 0
             "origin": [float(xs[0]), float(ys[0])]}
 
 
-CASES_3D = (  # name, goal_x, end time, terrain (friction 0.5 added)
-    ("10 m on a 10 deg cross slope", 10.0, 60.0, {"cross_slope_deg": 10.0, "obstacles": []}),
-    ("0.30 m step at 20 deg", 4.5, 90.0, {"obstacles": [{"type": "step", "x": 2.5, "height": 0.30, "angle_deg": 20.0}]}),
-    ("0.30 m step at 30 deg", 4.5, 90.0, {"obstacles": [{"type": "step", "x": 2.5, "height": 0.30, "angle_deg": 30.0}]}),
-    ("0.10 m bump, left wheels", 4.5, 60.0, {"obstacles": [], "heightmap": left_bump_heightmap()}),
+CROSS_SLOPE = {"cross_slope_deg": 10.0, "obstacles": []}
+NOISY_GYRO = {"sensors": {"gyro_noise_std": 0.002, "gyro_bias": 0.005}}
+NO_HOLD = {"controller": {"pid": {"heading": {"kp": 0.0, "ki": 0.0, "kd": 0.0}}}}
+CASES_3D = (  # name, goal_x, end time, terrain (friction 0.5 added), more scenario tables
+    ("10 m on a 10 deg cross slope", 10.0, 60.0, CROSS_SLOPE, {}),
+    ("  gyro noise 0.002, bias 0.005", 10.0, 60.0, CROSS_SLOPE, NOISY_GYRO),
+    ("  without the heading hold", 10.0, 60.0, CROSS_SLOPE, NO_HOLD),
+    ("0.30 m step at 20 deg", 4.5, 90.0,
+     {"obstacles": [{"type": "step", "x": 2.5, "height": 0.30, "angle_deg": 20.0}]}, {}),
+    ("0.30 m step at 30 deg", 4.5, 90.0,
+     {"obstacles": [{"type": "step", "x": 2.5, "height": 0.30, "angle_deg": 30.0}]}, {}),
+    ("0.10 m bump, left wheels", 4.5, 60.0, {"obstacles": [], "heightmap": left_bump_heightmap()}, {}),
 )
 
 
@@ -90,16 +99,17 @@ def run_3d_cases() -> None:
     from cosim.run import run_scenario
 
     print(f"load average before: {os.getloadavg()[0]:.2f}")
-    print(f"{'case':<30} {'outcome':<15} {'time':>7} {'y end':>8} {'yaw end':>8} {'max|roll|':>9} "
+    print(f"{'case':<30} {'outcome':<15} {'time':>7} {'y end':>8} {'yaw end':>10} {'max|yaw|':>9} {'max|roll|':>9} "
           f"{'max|pitch|':>10} {'wall':>6}")
     with tempfile.TemporaryDirectory(prefix="terrain-3d-cases-") as tmp:
-        for k, (name, goal_x, end_time, terrain) in enumerate(CASES_3D):
+        for k, (name, goal_x, end_time, terrain, more) in enumerate(CASES_3D):
             scenario = {"name": f"case{k}", "end_time": end_time, "goal_x": goal_x, "speed": 0.3,
-                        "terrain": {"friction": 0.5, **terrain}}
+                        "terrain": {"friction": 0.5, **terrain}, **more}
             summary = run_scenario(scenario, coupling="standalone", plots=False, out_dir=Path(tmp) / f"case{k}")
             traj = read_trajectory(Path(tmp) / f"case{k}" / "trajectory.csv")
             print(f"{name:<30} {summary['outcome']:<15} {summary['sim_time']:>5.1f} s {traj['y'][-1]:>+6.3f} m "
-                  f"{np.degrees(traj['yaw'][-1]):>+6.2f} deg {np.degrees(summary['max_abs_roll']):>5.2f} deg "
+                  f"{np.degrees(traj['yaw'][-1]):>+6.2f} deg {np.degrees(np.max(np.abs(traj['yaw']))):>5.2f} deg "
+                  f"{np.degrees(summary['max_abs_roll']):>5.2f} deg "
                   f"{np.degrees(summary['max_abs_pitch']):>6.2f} deg {summary['wall_time']:>4.1f} s", flush=True)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
@@ -111,7 +121,7 @@ TABLE_SLOPES = (5.0, 10.0, 15.0, 20.0)
 
 def capability_table() -> None:
     """Step height x edge angle, and step height x cross slope (square edges), at friction 0.5
-    with the existing controller: outcome, largest |roll| and the heading it leaves with."""
+    with this tree's controller: outcome, largest |roll| and the heading it leaves with."""
     from cosim.run import run_scenario
 
     def run(terrain: dict, label: str, tmp: Path) -> str:

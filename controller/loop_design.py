@@ -32,6 +32,7 @@ wc / 8. wc is the largest that keeps the stated phase margin at DESIGN_DELAY.
 the margins at each delay, for the nominal and the bounding plants."""
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -210,11 +211,16 @@ HEADING_GAIN_MARGIN_DB = 10.0  # and this much gain margin at DESIGN_DELAY: the 
 HEADING_EFFICIENCIES = (0.05, 0.1, 0.2, 0.3)   # checked at these
 
 
+@functools.lru_cache(maxsize=4)
+def _wheel_design(model: PlantModel) -> Gains:
+    return design(model)
+
+
 def heading_polynomials(params: Mapping[str, Mapping[str, Any]], gains: Gains, delay: int, efficiency: float = 1.0,
                         period: float = PERIOD) -> tuple[np.ndarray, np.ndarray]:
     """Numerator and denominator in z of the heading loop, broken at the turn rate command."""
-    wheel = plant_models(params)["wheel"][1]             # the gripping wheel
-    wg = designed_gains(params)["wheel"]
+    free, wheel = plant_models(params)["wheel"]          # the wheel loop is designed on the free wheel
+    wg = _wheel_design(free)                             # and here closed on the gripping one
     rate = signal.cont2discrete(([1.0], [wheel.inertia, wheel.damping]), period, method="zoh")
     nv, dv = np.ravel(rate[0]), np.ravel(rate[1])
     pi_den = np.array([1.0, -1.0])

@@ -185,8 +185,9 @@ def test_the_mesh_path_on_an_extruded_step_drives_as_the_profile_path():
 
 
 def test_a_step_at_30_deg_is_climbed_and_its_angle_shows_in_roll_and_heading():
-    """The existing controller (no heading hold yet) over a 0.1 m step whose left end is nearer:
-    the left wheels meet it first, the frame rolls and the vehicle leaves it turned left."""
+    """The controller over a 0.1 m step whose left end is nearer: the left wheels meet it first,
+    the frame rolls and the vehicle leaves it turned left (the heading hold turns it back over
+    seconds: its skid steering turns the vehicle at about a tenth of its task)."""
     scn = scenario_from_dict({"name": "angled", "end_time": 40.0, "goal_x": 2.6, "terrain": {
         "friction": 0.5, "obstacles": [{"type": "step", "x": 2.0, "height": 0.1, "angle_deg": 30.0}]}},
         source="test")
