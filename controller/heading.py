@@ -32,7 +32,8 @@ vehicle (without it a 0.30 m step at 30 deg leaves the vehicle turned 7.3 deg).
 The loop is designed in controller/loop_design.py (design_heading): a PI on the heading error,
 at least 45 deg of phase margin and 10 dB of gain margin at 30 ms of delay (80 deg, 10 dB) at a
 skid steering efficiency of 0.1 (the vehicle turns at a tenth of the turn rate task; 0.06
-measured on a side slope), stable from 0.05 to 0.3. In the emergency stop there is no turning."""
+measured on a side slope), stable from 0.05 to 0.3. In the emergency stop there is no turning.
+Turned beyond lost_heading, the hold has lost: the emergency stop (HeadingHold.lost)."""
 from __future__ import annotations
 
 import math
@@ -80,6 +81,14 @@ class HeadingHold:
         self.settings = settings
         self.estimate = HeadingEstimate()
         self.pid = PID(settings.heading_gains, settings.heading["max_turn_rate"], settings.period)
+
+    @property
+    def lost(self) -> bool:
+        """Turned further from the start's heading than lost_heading: the hold cannot correct it
+        (a vehicle stuck at a step on a 20 deg side slope slid round 40 deg, a 0.2 m step at
+        45 deg turned it 30 deg), and driving on across a slope at that angle ends on its side;
+        the controller makes it the emergency stop."""
+        return abs(self.estimate.heading) > self.settings.heading["lost_heading"]
 
     def step(self, mode: int, sensors: Sensors) -> float:
         """The turn rate task [rad/s] for this period (> 0 turns left), from the sensors sampled now."""

@@ -18,7 +18,7 @@ from .heading import HeadingHold
 from .modes import STAGES
 from .modes.selection import Selection, select
 from .settings import Settings, Vehicle
-from .stage import NOMINAL, Context, NextStage, Sensors, Switch
+from .stage import EMERGENCY, EMERGENCY_STOP, NOMINAL, Context, NextStage, Sensors, Switch
 
 # How far a step's time may differ from the period (the masters add steps in floating point).
 PERIOD_TOLERANCE = 1e-9
@@ -67,6 +67,8 @@ class Controller:
             st.middle_x += middle_axle_travel(self.settings.vehicle, self.period, st.odometry, st.previous, sensors)
         switch = select(self.settings, st.selection, st.mode, t - st.stage_start, st.middle_x, sensors,
                         found)                                     # step 2
+        if st.mode != EMERGENCY_STOP and self.heading.lost:        # turned beyond what the hold corrects
+            switch = EMERGENCY
         if switch is not None:
             self.enter(switch, t)
         task = self.stage_task(t, sensors)                         # step 3

@@ -190,6 +190,23 @@ def tipping_roll(vehicle: Mapping[str, Any], bend: float = 0.0, ext_front: float
     return math.atan2(vehicle["track"] / 2.0, com_z + r)
 
 
+def roll_guard(vehicle: Mapping[str, Any], bend: float = 0.0, ext_front: float = 0.0, ext_rear: float = 0.0) -> float:
+    """The roll [rad], either way, at which the centre of mass's horizontal distance inside the
+    downhill wheels' contact line (its lever against tipping) has shrunk to ROLL_LEVER_RESERVE of
+    its value on level ground: half_track cos(roll) - h sin(roll) = reserve half_track, h the
+    centre of mass's height above the contacts; the lever is zero at tipping_roll. Straight and
+    retracted 26.4 deg (tipping at 56.3); the front raised 30 deg 19.9; raised 90 deg and extended 13.8."""
+    k = 1.0 / math.tan(tipping_roll(vehicle, bend, ext_front, ext_rear))   # h / half_track
+    return math.acos(ROLL_LEVER_RESERVE / math.hypot(1.0, k)) - math.atan(k)
+
+
+# The roll guard keeps this fraction of the centre of mass's lever against tipping over the side. Not
+# an angle less the pitch's 10 + 5 deg (41.3 deg straight): a wheel that climbs or drops an edge on a
+# side slope swings the roll far past the slope's (a 0.1 m step on 20 deg: 30.6 deg, where the
+# outcome counts the vehicle tipped over, cosim/outcome.py), and a raised front lifts the centre of
+# mass, so the reserve is kept in the lever, which scales with the configuration.
+ROLL_LEVER_RESERVE = 0.6
+
 # Dynamics (a drive's reaction, an impact, the contacts' give) take some of the static angle: a
 # run's pitch must stay this far short of the static tipping angle of its configuration.
 TIPPING_MARGIN = math.radians(10.0)

@@ -249,10 +249,10 @@ def test_a_single_lost_reading_does_not_switch_the_mode():
         assert out["mode"] == NOMINAL
 
 
-@pytest.mark.parametrize("roll_deg,stops", [(20.0, False), (-40.0, False), (42.0, True), (-42.0, True)])
+@pytest.mark.parametrize("roll_deg,stops", [(20.0, False), (-25.0, False), (27.0, True), (-27.0, True)])
 def test_roll_past_the_roll_guard_is_an_emergency_stop(roll_deg, stops):
     # retracted and straight the vehicle tips about its side at atan(0.3 / 0.2) = 56.3 deg; the
-    # guard stops 10 (margin) + 5 (guard) deg short of it, at 41.3 deg
+    # guard stops where the centre of mass keeps 60 % of its lever, at 26.4 deg
     ctrl = Controller(settings())
     sensors = LevelVehicle(FLAT).sensors()
     sensors["incl_rear_roll"] = math.radians(roll_deg)

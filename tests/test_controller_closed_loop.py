@@ -167,11 +167,11 @@ def test_the_pitch_guard_stops_short_of_the_tipping_limit_of_the_frame_as_it_is(
 
 
 @pytest.mark.parametrize("roll_deg,bend_deg,ext_front,stops", [
-    (40.0, 0.0, 0.0, False),    # straight and retracted: tips over the side at 56.3 deg
-    (42.0, 0.0, 0.0, True),     # past 56.3 - 10 (margin) - 5 (guard)
-    (-42.0, 0.0, 0.0, True),
-    (15.0, 90.0, 0.2, False),   # the front raised and extended lifts the centre of mass: tips at 32.7 deg
-    (-19.0, 90.0, 0.2, True),
+    (25.0, 0.0, 0.0, False),    # straight and retracted: tips over the side at 56.3 deg, guarded at 26.4
+    (27.0, 0.0, 0.0, True),
+    (-27.0, 0.0, 0.0, True),
+    (12.0, 90.0, 0.2, False),   # the front raised and extended lifts the centre of mass: tips at 32.7, guarded at 13.8
+    (-15.0, 90.0, 0.2, True),
 ])
 def test_the_roll_guard_stops_short_of_the_tipping_limit_about_the_side(roll_deg, bend_deg, ext_front, stops):
     scenario = scenario_from_dict({"name": "guard", "end_time": 1.0, "goal_x": 5.0, "speed": 0.3,

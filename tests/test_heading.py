@@ -8,6 +8,7 @@ import pytest
 
 from controller import Controller, load_settings
 from controller.heading import crab_angle
+from controller.stage import EMERGENCY_STOP
 from cosim.outcome import OutcomeMonitor
 from cosim.standalone import simulate_standalone
 from interface.scenario import scenario_from_dict
@@ -89,3 +90,15 @@ def test_a_20_deg_side_slope_is_driven():
     assert monitor.outcome == "timeout" and monitor.modes_visited == ["nominal"]
     assert monitor.max_abs_roll == pytest.approx(math.radians(20.0), abs=math.radians(0.5))
     assert last["x"] > 0.2
+
+
+def test_turned_beyond_the_lost_heading_is_an_emergency_stop():
+    settings = load_settings(scenario(10.0, 5.0).params, 0.3)
+    ctrl = Controller(settings)
+    modes = []
+    for k in range(300):   # at rest for the bias, then turning left at 0.2 rad/s that the hold cannot stop
+        gyro = 0.0 if k < 100 else 0.2
+        modes.append(ctrl.step(k * settings.period, rolling_sensors(settings, gyro))["mode"])
+    turned = [math.degrees(0.2 * (k - 99) * settings.period) for k in range(300)]
+    first_stop = modes.index(EMERGENCY_STOP)
+    assert 15.0 < turned[first_stop] < 15.5   # lost_heading 15 deg, a period later

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from interface.vehicle import load_vehicle, tipping_pitch, tipping_roll
+from interface.vehicle import ROLL_LEVER_RESERVE, load_vehicle, roll_guard, tipping_pitch, tipping_roll
 
 VEHICLE = load_vehicle()["vehicle"]
 
@@ -70,3 +70,7 @@ def test_at_the_tipping_roll_the_centre_of_mass_stands_over_the_downhill_wheels(
     assert lateral(com, roll + math.radians(1)) < lateral(contact, roll + math.radians(1))
     if bend_deg == 0:
         assert math.degrees(roll) == pytest.approx(56.3, abs=0.05)
+    # the guard: the centre of mass's lever about the downhill contact line at ROLL_LEVER_RESERVE of its level value
+    guard = roll_guard(VEHICLE, bend, ext_front, ext_rear)
+    assert lateral(com, guard) - lateral(contact, guard) == pytest.approx(ROLL_LEVER_RESERVE * half_track, abs=1e-12)
+    assert 0.0 < guard < roll

@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from interface.vehicle import TIPPING_MARGIN, tipping_pitch, tipping_roll
+from interface.vehicle import TIPPING_MARGIN, roll_guard, tipping_pitch
 
 from ..drives import Task
 from ..estimates import Estimate
@@ -94,20 +94,21 @@ def select(settings: Settings, selection: Selection, mode: int, time_in_stage: f
 
 
 def tipping(settings: Settings, sensors: Sensors) -> bool:
-    """The pitch and roll guards: the middle module's pitch or roll (the rear inclinometer; the
-    rear module turns with it in both) within tip_guard of the tipping limit of the frame's
-    measured configuration -- its static tipping angle (interface.vehicle.tipping_pitch,
-    tipping_roll) less TIPPING_MARGIN, in the direction it leans. Retracted and straight the roll
-    guard stops at 56.3 - 10 - 5 = 41.3 deg, so every cross slope the terrain has (to 20 deg) is
-    driven; the front raised 90 deg and extended lifts the centre of mass: 17.7 deg."""
+    """The pitch and roll guards, for the frame's measured configuration, on the middle module's
+    pitch and roll (the rear inclinometer; the rear module turns with it in both). Pitch: within
+    tip_guard of the tipping limit, the static tipping angle (interface.vehicle.tipping_pitch)
+    less TIPPING_MARGIN, in the direction it leans. Roll: beyond interface.vehicle.roll_guard,
+    where the centre of mass keeps ROLL_LEVER_RESERVE of its lever against tipping over the side
+    (the static tipping angle, tipping_roll, is where it keeps none): retracted and straight
+    26.4 deg (tipping at 56.3), so every cross slope the terrain has (to 20 deg) is driven; a
+    raised front lifts the centre of mass (30 deg: 19.9; 90 deg and extended: 13.8)."""
     v = settings.vehicle
     geometry = {"axle_spacing": v.axle_spacing, "wheel_radius": v.wheel_radius, "track": v.track}
     configuration = (sensors["bend_angle"], sensors["ext_front"], sensors["ext_rear"])
     nose_up, nose_down = tipping_pitch(geometry, *configuration)
     pitch, roll = sensors["incl_rear_pitch"], sensors["incl_rear_roll"]
-    guard = TIPPING_MARGIN + settings.thresholds["tip_guard"]
-    return (abs(pitch) > (nose_up if pitch > 0 else nose_down) - guard
-            or abs(roll) > tipping_roll(geometry, *configuration) - guard)
+    return (abs(pitch) > (nose_up if pitch > 0 else nose_down) - TIPPING_MARGIN - settings.thresholds["tip_guard"]
+            or abs(roll) > roll_guard(geometry, *configuration))
 
 
 def classify(settings: Settings, e1: Estimate, e2: Estimate, width: float) -> int:
