@@ -7,11 +7,12 @@ The heading is the yaw-rate gyro integrated, less its bias. The bias is the runn
 gyro against the wheel odometry's yaw rate (r (omega_right - omega_left) / track, the mean over
 the three pairs) over the first bias_time, while the vehicle starts from rest and runs straight
 with the hold not yet steering; then it is kept. It is not learnt on: a complementary filter
-that kept learning from the odometry was tried and took the wheels' skid for bias -- to turn
-the vehicle by skid steering the driven wheels slip lengthwise about three times as fast as the
-vehicle turns (0.0025 rad/s of false bias within 12 s on a 10 deg side slope), and in a maneuver
-the wheels climb walls or hang in the air. With 0.002 rad/s of noise the mean of 100 samples is
-within 0.0002 rad/s of the bias: 0.03 m of drift over 10 m.
+that kept learning from the odometry was tried and took the wheels' skid for bias -- the
+vehicle turns at about a sixteenth of the turn its wheel speeds say (see the design below; 0.0025
+rad/s of false bias within 12 s on a 10 deg side slope), and in a maneuver the wheels climb walls
+or hang in the air. With 0.002 rad/s of noise the mean of 100 samples is within about 0.0002
+rad/s of the bias (measured, 10 m on the 10 deg side slope with a 0.005 rad/s bias: 0.079 m of
+drift against 0.065 m with a perfect gyro).
 
 A side slope: the wheels creep downhill sideways (the regularised friction lets a wheel that
 holds a side load slide at about zone * tan(roll) / mu: 7 mm/s at 10 deg and mu 0.5). No sensor
@@ -20,14 +21,15 @@ creep is a translation. So it is fed forward: from the measured roll (the rear i
 expected creep side_creep * tan(roll), and a crab angle into the slope that cancels it at the
 measured forward speed, atan(creep / speed), held as the heading's set point. side_creep is the
 creep per unit tan(roll) of the contact at the envelope's middle friction 0.5; at 0.3 the real
-creep is 5/3 of it, at 0.7 5/7 (bench_terrain_3d.py --cases).
+creep is 5/3 of it, at 0.7 5/7 (by the friction law; not measured here).
 
 Angled obstacles are crossed at the angle, the heading held through the maneuver: the
 rangefinders look along the vehicle's axis, each sees one point of the edge, so the edge's angle
 is not observable before the wheels meet it, and squaring up would need it; the climb and
 descent stages already work on one side meeting the edge first (the stall and level tests are
-per module, not per wheel). The hold keeps the wheel that meets the edge first from turning the
-vehicle (without it a 0.30 m step at 30 deg leaves the vehicle turned 7.3 deg).
+per module, not per wheel). The hold works against the wheel that meets the edge first turning
+the vehicle, slowly (its authority is small): a 0.30 m step at 30 deg leaves the vehicle turned
+4.6 deg (7.3 without the hold), at 20 deg 1.5 (2.9).
 
 The loop is designed in controller/loop_design.py (design_heading): a PI on the heading error,
 at least 45 deg of phase margin and 10 dB of gain margin at 30 ms of delay (80 deg, 10 dB) at a
