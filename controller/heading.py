@@ -87,9 +87,10 @@ class HeadingHold:
     @property
     def lost(self) -> bool:
         """Turned further from the start's heading than lost_heading: the hold cannot correct it
-        (a vehicle stuck at a step on a 20 deg side slope slid round 40 deg, a 0.2 m step at
-        45 deg turned it 30 deg), and driving on across a slope at that angle ends on its side;
-        the controller makes it the emergency stop."""
+        (a vehicle stuck at a step on a 20 deg side slope slid round 40 deg and tipped, a 0.2 m
+        step at 45 deg turned it 30 deg), and driving on across a slope at that angle ends on its
+        side; the controller makes it the emergency stop. A 0.1 m step on a 10 deg side slope
+        turns it 20 deg on the way, and the hold brings it back (1.8 deg at the goal)."""
         return abs(self.estimate.heading) > self.settings.heading["lost_heading"]
 
     def step(self, mode: int, sensors: Sensors) -> float:

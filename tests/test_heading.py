@@ -96,9 +96,9 @@ def test_turned_beyond_the_lost_heading_is_an_emergency_stop():
     settings = load_settings(scenario(10.0, 5.0).params, 0.3)
     ctrl = Controller(settings)
     modes = []
-    for k in range(300):   # at rest for the bias, then turning left at 0.2 rad/s that the hold cannot stop
+    for k in range(400):   # at rest for the bias, then turning left at 0.2 rad/s that the hold cannot stop
         gyro = 0.0 if k < 100 else 0.2
         modes.append(ctrl.step(k * settings.period, rolling_sensors(settings, gyro))["mode"])
-    turned = [math.degrees(0.2 * (k - 99) * settings.period) for k in range(300)]
+    turned = [math.degrees(0.2 * (k - 99) * settings.period) for k in range(400)]
     first_stop = modes.index(EMERGENCY_STOP)
-    assert 15.0 < turned[first_stop] < 15.5   # lost_heading 15 deg, a period later
+    assert 25.0 < turned[first_stop] < 25.5   # lost_heading 25 deg, a period later
