@@ -14,10 +14,11 @@ from typing import Any
 
 from .drives import Drives, Task, wheel_group_speed
 from .estimates import diagnostics, estimates
+from .heading import HeadingHold
 from .modes import STAGES
 from .modes.selection import Selection, select
 from .settings import Settings, Vehicle
-from .stage import NOMINAL, Context, NextStage, Sensors, Switch
+from .stage import EMERGENCY, EMERGENCY_STOP, NOMINAL, Context, NextStage, Sensors, Switch
 
 # How far a step's time may differ from the period (the masters add steps in floating point).
 PERIOD_TOLERANCE = 1e-9
@@ -49,6 +50,7 @@ class Controller:
         self.settings = settings
         self.period = settings.period       # the controller's declared period [s]
         self.drives = Drives(settings)
+        self.heading = HeadingHold(settings)
         self.state = State()
 
     # -- the control step --------------------------------------------------------------------
@@ -65,10 +67,13 @@ class Controller:
             st.middle_x += middle_axle_travel(self.settings.vehicle, self.period, st.odometry, st.previous, sensors)
         switch = select(self.settings, st.selection, st.mode, t - st.stage_start, st.middle_x, sensors,
                         found)                                     # step 2
+        if st.mode != EMERGENCY_STOP and self.heading.lost:        # turned beyond what the hold corrects
+            switch = EMERGENCY
         if switch is not None:
             self.enter(switch, t)
         task = self.stage_task(t, sensors)                         # step 3
-        commands = self.drives.step(task, sensors)                 # steps 4-6: (3), errors, PID
+        turn = self.heading.step(st.mode, sensors)                 # the heading hold's skid steering
+        commands = self.drives.step(task, sensors, turn)           # steps 4-6: (3), errors, PID
         st.previous = dict(sensors)
         return {**commands, **diagnostics(st.mode, st.stage, found)}
 

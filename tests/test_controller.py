@@ -195,6 +195,16 @@ def test_a_single_lost_reading_does_not_switch_the_mode():
     assert vehicle.count == 100 and all(o["mode"] == NOMINAL for o in history)
 
 
+@pytest.mark.parametrize("roll_deg,stops", [(20.0, False), (-25.0, False), (27.0, True), (-27.0, True)])
+def test_roll_past_the_roll_guard_is_an_emergency_stop(roll_deg, stops):
+    # retracted and straight the vehicle tips about its side at atan(0.3 / 0.2) = 56.3 deg; the
+    # guard stops where the centre of mass keeps 60 % of its lever, at 26.4 deg
+    ctrl = Controller(settings())
+    sensors = StandInVehicle(FLAT).sensors()
+    sensors["incl_rear_roll"] = math.radians(roll_deg)
+    assert (ctrl.step(0.0, sensors)["mode"] == EMERGENCY_STOP) == stops
+
+
 # -- the step climb from the rangefinders --------------------------------------------------------
 @pytest.mark.parametrize("height", [0.10, 0.25, 0.40, 0.50])
 def test_lifting_the_front_measures_the_step_and_lifts_its_wheels_clear_of_it(height):
@@ -226,7 +236,7 @@ def test_the_emergency_stop_brakes_every_wheel_to_a_hold_and_keeps_it():
     # mode stays the emergency stop when the roll is gone
     ctrl, vehicle = Controller(settings()), StandInVehicle(FLAT)
     _, t, _ = drive(ctrl, vehicle, 3.0)
-    vehicle.roll = math.radians(20)
+    vehicle.roll = math.radians(30)  # past the roll guard (26.4 deg straight and retracted)
     out = ctrl.step(t, vehicle.sensors())
     vehicle.apply(out)
     assert out["mode"] == EMERGENCY_STOP
@@ -246,7 +256,7 @@ def test_the_emergency_stop_ramps_the_wheels_down_at_its_deceleration():
     ctrl, vehicle = Controller(s), StandInVehicle(FLAT)
     _, t, _ = drive(ctrl, vehicle, 3.0)
     x0, v0 = vehicle.x, vehicle.speed
-    vehicle.roll = math.radians(20)
+    vehicle.roll = math.radians(30)  # past the roll guard (26.4 deg straight and retracted)
     _, t, history = drive(ctrl, vehicle, 3.0, t0=t)
     assert history[0]["mode"] == EMERGENCY_STOP
     # from v0 at the stop deceleration it takes v0^2 / 2a to stop, no less; the loops add their lag
