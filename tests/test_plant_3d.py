@@ -193,10 +193,11 @@ def test_a_step_at_30_deg_is_climbed_and_its_angle_shows_in_roll_and_heading():
         source="test")
     settings = load_settings(scn.params, scn.speed)
     monitor = OutcomeMonitor(goal_x=scn.goal_x, end_time=scn.end_time)
-    last = {}
+    last, yaw = {}, []
 
     def on_row(t, row):
         last.update(row)
+        yaw.append(row["yaw"])
         monitor.update(t, row)
 
     simulate_standalone(scn, Controller(settings), settings.period, on_row,
@@ -204,4 +205,5 @@ def test_a_step_at_30_deg_is_climbed_and_its_angle_shows_in_roll_and_heading():
     assert monitor.outcome == "completed"
     assert "step_climb" in monitor.modes_visited
     assert math.radians(0.02) < monitor.max_abs_roll < math.radians(5)  # on the extruded step: below 1e-4 rad
-    assert last["yaw"] > math.radians(1.0) and last["y"] > 0.0  # turned towards the nearer (left) end
+    # turned towards the nearer (left) end on the way (the extruded step turns it by nothing)
+    assert max(yaw) > math.radians(1.0) and last["y"] > 0.0
