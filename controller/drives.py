@@ -40,6 +40,8 @@ class Task:
     extension_rate: float | None = None       # [m/s] ramp of the extension tasks; None: speeds.extension_rate
     front_carried: bool = False        # the front wheels are off the ground: the frame carries the front module
     rear_carried: bool = False         # the bend lifts the rear module (the front wheels on the ground ahead)
+    wheels_from_measured: bool = False # when this turns on, the wheel speed tasks restart from the measured
+                                       # speeds (a stop: the deceleration to zero is then fed forward)
 
 
 def corrected_wheel_speeds(omega0: Mapping[str, float], v_front: float, v_rear: float, r: float,
@@ -76,6 +78,7 @@ class Drives:
         # jump while the load is still there (an emergency stop with the front raised)
         self.carried = {"front": 0.0, "rear": 0.0}
         self.started = False
+        self.wheels_from_measured = False
 
     def step(self, task: Task, sensors: Mapping[str, float], turn: float = 0.0) -> dict[str, float]:
         """The commands for one period; `turn` [rad/s] > 0 turns left by skid steering (the heading
@@ -127,6 +130,13 @@ class Drives:
 
         # Wheels: ground speed tasks ramped, corrected by formula (3) for the modules' sliding.
         omega0 = {}
+        if task.wheels_from_measured and not self.wheels_from_measured:
+            # each pair's own speed, without what formula (3) adds for the modules' sliding
+            sliding = corrected_wheel_speeds(dict.fromkeys(GROUPS, 0.0), sensors["ext_front_rate"],
+                                             sensors["ext_rear_rate"], r, task.front_anchor)
+            for group in GROUPS:
+                self.speed_ramps[group].reset((wheel_group_speed(sensors, group) - sliding[group]) * r)
+        self.wheels_from_measured = task.wheels_from_measured
         for group in GROUPS:
             speed = task.wheels.get(group)
             ramp = self.speed_ramps[group]

@@ -212,9 +212,9 @@ def test_capability_targets(obstacle, expected, friction):
     check(closed_loop({**obstacle, "x": OBSTACLE_X}, friction, end_time=90.0), expected)
 
 
-def movement_after_stop(scenario, algorithm: str = "gauss-seidel", hold: float = 10.0) -> dict:
-    """Run until `hold` seconds after the mode became emergency stop: when (t), where (x) and how
-    far the middle axle moved from there at most (moved)."""
+def movement_after_the_stop(scenario, algorithm: str) -> float:
+    """How far the middle axle moves [m] over the 10 s from the step the mode becomes emergency
+    stop (issue 10: less than 5 cm)."""
     settings = load_settings(scenario.params, scenario.speed)
     stop = {}
 
@@ -226,23 +226,25 @@ def movement_after_stop(scenario, algorithm: str = "gauss-seidel", hold: float =
             stop["last"] = t
 
     simulate_standalone(scenario, Controller(settings), settings.period, on_row,
-                        should_stop=lambda: "t" in stop and stop["last"] >= stop["t"] + hold, algorithm=algorithm)
-    assert stop["last"] >= stop["t"] + hold - 1e-9
-    return stop
+                        should_stop=lambda: "t" in stop and stop["last"] >= stop["t"] + 10.0, algorithm=algorithm)
+    assert stop["last"] >= stop["t"] + 10.0 - 1e-9, stop
+    return stop["moved"]
 
 
-def test_an_emergency_stop_on_a_10_deg_ramp_does_not_roll_down_it():
-    # a 0.70 m step stands on a 10 deg ramp: the vehicle stops on the slope at friction 0.3. The
-    # wheel regulators' integrals carry its weight there; cleared at the halt, it rolled 0.62 m
-    # down. Issue 10 asks for < 5 cm over 10 s; measured 6.4 cm (GS and Jacobi + 20 ms): the PI
-    # speed loops hold a wheel like a soft spring, so this guards the regression, not the target.
+@pytest.mark.parametrize("algorithm, latency", [("gauss-seidel", 0.0), ("jacobi", 0.02)])
+def test_an_emergency_stop_on_a_10_deg_ramp_holds_the_vehicle(algorithm, latency):
+    # a 0.70 m step stands on a 10 deg ramp: the vehicle stops on the slope at friction 0.3, rolling
+    # back at 0.12 m/s (the climb's rear extension). The wheel regulators' integrals carry its
+    # weight there (cleared at the halt, it rolled 0.62 m down); the halt feeds the braking forward
+    # at what the slope leaves of the friction (left to the PI speed loops, it moved 6.4 cm, 6.7 cm
+    # in Jacobi + 20 ms; now 4.6 and 4.5)
     rise = 2.5 * math.tan(math.radians(10.0))
     scenario = scenario_from_dict({"name": "stop_on_ramp", "end_time": 40.0, "goal_x": 8.0, "speed": 0.3,
                                    "terrain": {"friction": 0.3, "obstacles": [
                                        {"type": "ramp", "x": 1.5, "length": 2.5, "rise": rise},
-                                       {"type": "step", "x": 4.0, "height": 0.70}]}}, source="test")
-    stop = movement_after_stop(scenario)
-    assert stop["moved"] < 0.10, stop
+                                       {"type": "step", "x": 4.0, "height": 0.70}]},
+                                   "sensors": {"latency": latency}}, source="test")
+    assert movement_after_the_stop(scenario, algorithm) < 0.05
 
 
 def test_the_emergency_stop_holds_on_level_ground_in_jacobi_order_with_20_ms_of_latency():
@@ -252,5 +254,4 @@ def test_the_emergency_stop_holds_on_level_ground_in_jacobi_order_with_20_ms_of_
                                    "terrain": {"friction": 0.3,
                                                "obstacles": [{"type": "descent", "x": OBSTACLE_X, "depth": 1.0}]},
                                    "sensors": {"latency": 0.02}}, source="test")
-    stop = movement_after_stop(scenario, algorithm="jacobi")
-    assert stop["moved"] < 0.05, stop
+    assert movement_after_the_stop(scenario, "jacobi") < 0.05

@@ -2,12 +2,14 @@
 2 modules retracted (final)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from ..drives import Task, wheel_group_speed
 from ..stage import BRAKED, STAY, Context, Sensors, Stage, ended
 
 HELD = {"front": BRAKED, "middle": BRAKED, "rear": BRAKED}
+MIN_DECELERATION_FRACTION = 0.25   # of the stop deceleration, on slopes steeper than the friction holds
 
 
 @dataclass
@@ -22,13 +24,24 @@ def where_it_is(c: Context, sensors: Sensors) -> Frame:
     return Frame(bend=sensors["bend_angle"], front=sensors["ext_front"], rear=sensors["ext_rear"])
 
 
+def stop_deceleration(c: Context, sensors: Sensors) -> float:
+    """The deceleration the ground allows [m/s^2]: the stop deceleration (what the friction gives on
+    level ground) less what the slope takes, a = a_0 cos(theta) - g sin|theta|, the slope as the
+    rear module's pitch (its wheels are on the ground in every stage that can end in a stop).
+    Braking harder on a 10 deg ramp at friction 0.3 slipped the wheels, which then lost hold."""
+    a0, slope = c.settings.speeds["stop_deceleration"], abs(sensors["incl_rear_pitch"])
+    return max(a0 * math.cos(slope) - c.v.gravity * math.sin(slope), a0 * MIN_DECELERATION_FRACTION)
+
+
 def halt(c: Context, sensors: Sensors):
-    """Stop: every wheel held, the wheel speed tasks brought to zero at the stop deceleration, the
-    frame held where it is. The wheel regulators keep their integrals: on a slope they carry the
-    vehicle's weight (cleared, the vehicle rolled 0.6 m down a 10 deg ramp before they took it up)."""
+    """Stop: every wheel held, the wheel speed tasks brought from the measured speeds to zero at the
+    deceleration the ground allows (so that it is fed forward: the wheel speed loops alone, tuned
+    for delay, took 0.7 s to stop a vehicle rolling back at 0.12 m/s), the frame held where it is.
+    The wheel regulators keep their integrals: on a slope they carry the vehicle's weight (cleared,
+    the vehicle rolled 0.6 m down a 10 deg ramp before they took it up)."""
     m = c.memory
-    task = Task(wheels=dict(HELD), bend=m.bend, bend_rate=c.settings.speeds["land_rate"], ext_front=m.front,
-                ext_rear=m.rear, wheel_acceleration=c.settings.speeds["stop_deceleration"])
+    task = Task(wheels=dict(HELD), wheels_from_measured=True, bend=m.bend, bend_rate=c.settings.speeds["land_rate"],
+                ext_front=m.front, ext_rear=m.rear, wheel_acceleration=stop_deceleration(c, sensors))
     still = max(abs(wheel_group_speed(sensors, g)) for g in ("front", "middle", "rear"))
     return task, ended(still * c.v.wheel_radius < c.settings.tolerances["still_speed"])
 
@@ -37,14 +50,14 @@ def straighten(c: Context, sensors: Sensors):
     """Back to nominal configuration, the bend first (lowering a raised front before the
     counterweight comes in keeps the vehicle from tipping back)."""
     m = c.memory
-    task = Task(wheels=dict(HELD), bend=0.0, bend_rate=c.settings.speeds["land_rate"], ext_front=m.front,
+    task = Task(wheels=dict(HELD), wheels_from_measured=True, bend=0.0, bend_rate=c.settings.speeds["land_rate"], ext_front=m.front,
                 ext_rear=m.rear)
     return task, ended(c.bend_settled(0.0, sensors))
 
 
 def retract(c: Context, sensors: Sensors):
     """Then the modules retract; the vehicle stays stopped."""
-    return Task(wheels=dict(HELD), bend=0.0, bend_rate=c.settings.speeds["land_rate"]), STAY
+    return Task(wheels=dict(HELD), wheels_from_measured=True, bend=0.0, bend_rate=c.settings.speeds["land_rate"]), STAY
 
 
 STAGES = (
