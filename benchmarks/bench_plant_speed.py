@@ -48,6 +48,11 @@ print(json.dumps({"wall": wall, "cpu": cpu, "outcome": summary["outcome"], "sim_
 """
 
 
+def medians(runs: dict[str, list[dict]], key: str) -> dict[str, float]:
+    """Per tree label, the median of `key` over its runs."""
+    return {label: statistics.median(r[key] for r in results) for label, results in runs.items()}
+
+
 def run_once(tree: Path, scenario: str, end_time: float | None, out: Path) -> dict:
     env = {**os.environ, "PYTHONPATH": str(tree)}
     done = subprocess.run([sys.executable, "-c", RUNNER, str(tree), scenario, str(end_time), str(out)],
@@ -89,9 +94,7 @@ def main() -> None:
     print(f"{'case':<26} {'baseline wall':>13} {'new wall':>9} {'ratio':>6} {'baseline CPU':>13} {'new CPU':>8} "
           f"{'ratio':>6} {'simulated (baseline, new)':>26} {'RTF ratio':>9}")
     for name, runs in rows:
-        wall = {label: statistics.median(r["wall"] for r in results) for label, results in runs.items()}
-        cpu = {label: statistics.median(r["cpu"] for r in results) for label, results in runs.items()}
-        simulated = {label: statistics.median(r["sim_time"] for r in results) for label, results in runs.items()}
+        wall, cpu, simulated = medians(runs, "wall"), medians(runs, "cpu"), medians(runs, "sim_time")
         rtf_ratio = (simulated["new"] / wall["new"]) / (simulated["baseline"] / wall["baseline"])
         print(f"{name:<26} {wall['baseline']:>11.2f} s {wall['new']:>7.2f} s {wall['baseline'] / wall['new']:>6.2f} "
               f"{cpu['baseline']:>11.2f} s {cpu['new']:>6.2f} s {cpu['baseline'] / cpu['new']:>6.2f} "

@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -32,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench_plant_speed import NEW_TREE, RUNNER, run_once
+from bench_plant_speed import NEW_TREE, RUNNER, medians, run_once
 
 from cosim.master.trajectory import read_trajectory
 
@@ -194,8 +193,7 @@ def main() -> None:
         verdict = "bit for bit" if worst == 0.0 and row_difference == 0 else f"max |difference| {worst:.3g}"
         print(f"  {case:<18} {columns} common columns: {verdict}"
               + (f", {row_difference:+d} rows" if row_difference else ""))
-    wall = {label: statistics.median(r["wall"] for r in runs) for label, runs in timings.items()}
-    cpu = {label: statistics.median(r["cpu"] for r in runs) for label, runs in timings.items()}
+    wall, cpu = medians(timings, "wall"), medians(timings, "cpu")
     print(f"  {name}: medians of {args.repeats} alternating runs: wall {wall['baseline']:.2f} s baseline, "
           f"{wall['new']:.2f} s new (new/baseline {wall['new'] / wall['baseline']:.3f}); CPU "
           f"{cpu['baseline']:.2f} s, {cpu['new']:.2f} s ({cpu['new'] / cpu['baseline']:.3f})")
