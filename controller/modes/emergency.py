@@ -50,14 +50,15 @@ def straighten(c: Context, sensors: Sensors):
     """Back to nominal configuration, the bend first (lowering a raised front before the
     counterweight comes in keeps the vehicle from tipping back)."""
     m = c.memory
-    task = Task(wheels=dict(HELD), wheels_from_measured=True, bend=0.0, bend_rate=c.settings.speeds["land_rate"], ext_front=m.front,
-                ext_rear=m.rear)
+    task = Task(wheels=dict(HELD), wheels_from_measured=True, bend=0.0, bend_rate=c.settings.speeds["land_rate"],
+                ext_front=m.front, ext_rear=m.rear)
     return task, ended(c.bend_settled(0.0, sensors))
 
 
 def retract(c: Context, sensors: Sensors):
     """Then the modules retract; the vehicle stays stopped."""
-    return Task(wheels=dict(HELD), wheels_from_measured=True, bend=0.0, bend_rate=c.settings.speeds["land_rate"]), STAY
+    return (Task(wheels=dict(HELD), wheels_from_measured=True, bend=0.0, bend_rate=c.settings.speeds["land_rate"]),
+            STAY)
 
 
 STAGES = (
