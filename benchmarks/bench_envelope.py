@@ -30,7 +30,10 @@ import numpy as np
 
 from cosim.batch import RECORD_FILE, Run, expand_runs, load_sweep, run_batch
 from cosim.envelope import classify_course, course_inside
+from controller.modes import STAGES
+from controller.settings import DEFAULT_SETTINGS
 from cosim.master.trajectory import read_trajectory
+from interface.config import load_toml
 from interface.resources import data_file
 from interface.scenario import obstacle_end
 from interface.signals import MODES
@@ -53,6 +56,7 @@ class Result:
     max_pitch: float             # [rad], either sign
     tipping_margin: float        # [rad] smallest (static tipping angle - margin - |pitch|) over the run
     stop: str | None             # for an emergency stop: where, at which obstacle, inside or outside
+    stage: str | None            # for a run that did not complete: the stage it failed in (failed_stage)
 
 
 def tipping_margins(rows, vehicle) -> np.ndarray:
@@ -66,6 +70,20 @@ def tipping_margins(rows, vehicle) -> np.ndarray:
     return margins
 
 
+def failed_stage(rows, end: int, stage_timeout: float) -> str:
+    """The controller's mode and stage at row `end` (the last before the emergency stop, or the
+    run's last) and how long it had run: a stage that ran its stage_timeout never saw its end
+    condition; a shorter one decided the stop itself (or the vehicle tipped or stalled in it)."""
+    mode, stage = int(rows["mode"][end]), int(rows["stage"][end])
+    elsewhere = np.flatnonzero((rows["mode"][:end + 1] != mode) | (rows["stage"][:end + 1] != stage))
+    start = int(elsewhere[-1]) + 1 if len(elsewhere) else 0
+    duration = float(rows["time"][end] - rows["time"][start])
+    stages = STAGES.get(mode, ())
+    name = f"{MODES[mode]}/{stages[stage].name}" if 0 <= stage < len(stages) else f"mode {mode} stage {stage}"
+    timed_out = MODES[mode] not in ("nominal", "emergency_stop") and duration >= stage_timeout - 0.05
+    return f"in {name} after {duration:.1f} s" + (" (its stage timeout)" if timed_out else "")
+
+
 def judge(run: Run, record: dict, out: Path, vehicle: dict) -> Result:
     outcome = record["outcome"] or "fault"
     verdicts = classify_course(run.obstacles)
@@ -73,11 +91,15 @@ def judge(run: Run, record: dict, out: Path, vehicle: dict) -> Result:
     try:
         rows = read_trajectory(out / run.run_id / "trajectory.csv")
     except (OSError, ValueError):  # the run left no rows (a fault before its first step)
-        return Result(run, outcome, "fault", math.nan, math.nan, None)
+        return Result(run, outcome, "fault", math.nan, math.nan, None, None)
     margins = tipping_margins(rows, vehicle)
     max_pitch = float(rows["pitch"][np.argmax(np.abs(rows["pitch"]))])
-    stop = None
+    stop = stage = None
     front_short = True
+    stage_timeout = {**load_toml(DEFAULT_SETTINGS), **run.scenario.get("controller", {})}["stage_timeout"]
+    if outcome != "completed":
+        stops = np.flatnonzero(rows["mode"] == EMERGENCY_STOP)
+        stage = failed_stage(rows, max(int(stops[0]) - 1, 0) if len(stops) else len(rows["time"]) - 1, stage_timeout)
     if outcome == "emergency_stop":
         first = int(np.flatnonzero(rows["mode"] == EMERGENCY_STOP)[0])
         x_front = float(rows["x_front"][first])
@@ -95,7 +117,7 @@ def judge(run: Run, record: dict, out: Path, vehicle: dict) -> Result:
         verdict_text = "stop past the edge" if not front_short else "as expected" if inside is not True else outcome
     else:
         verdict_text = outcome
-    return Result(run, outcome, verdict_text, max_pitch, float(margins.min()), stop)
+    return Result(run, outcome, verdict_text, max_pitch, float(margins.min()), stop, stage)
 
 
 def capability_sweep(args) -> object:
@@ -185,7 +207,7 @@ def print_totals(results: list[Result]) -> None:
     if stops:
         print("\nEmergency stops:")
         for r in stops:
-            print(f"  {r.run.run_id} {values_text(r.run)}: {r.stop}")
+            print(f"  {r.run.run_id} {values_text(r.run)}: {r.stop}; {r.stage}")
 
 
 def values_text(run: Run) -> str:
@@ -204,7 +226,11 @@ def print_dense(results: list[Result]) -> None:
           + ", ".join(f"{n} {o}" for o, n in Counter(r.outcome for r in results).items()))
     for r in results:
         if r.verdict != "as expected" and not r.stop:
-            print(f"  {r.run.run_id} {values_text(r.run)}: {r.outcome}")
+            print(f"  {r.run.run_id} {values_text(r.run)}: {r.outcome} {r.stage or ''}")
+    failed = Counter(r.stage.split(" after ")[0] + (" (stage timeout)" if "timeout)" in r.stage else "")
+                     for r in results if r.stage)
+    print("Where the runs that did not complete failed (the stage before the emergency stop, or the last): "
+          + "; ".join(f"{stage} {n}" for stage, n in failed.most_common()))
     print_totals(results)
 
 
