@@ -47,9 +47,13 @@ STOP_RATE = 0.01
 STOP_MARGIN = {"linear": 0.005, "angular": 0.02}
 # The yaw-rate gyro's noise stream, beside [sensors].seed.
 GYRO_STREAM = 1
-# Where all of that holds but for a wheel near an edge or a corner (rolling over it or onto it),
-# the integrator steps half the coarse step at once (at a coarse_step_factor of at least 4): over
-# the descent and the ditch of tests/test_plant.py as close to the 10x finer step as 2.5 ms.
+# Where the commands and the traction allow the coarse step but the state does not (a wheel near
+# an edge or a corner, one about to land or slipping, a joint moving into its stop), the
+# integrator steps half the coarse step at once (at a coarse_step_factor of at least 4): over the
+# obstacles of tests/test_plant.py as close to the 10x finer step as 2.5 ms (at most 4.0 mm
+# against 3.6, the ditch with spinning wheels). On the standard course that takes 1072 of the
+# 3390 exchange steps at 2.5 ms to 5 ms, 5 % less CPU; the traction and body contact at 5 ms too
+# was 7.8 mm off on the step (wheels pushing into its corner).
 # The wheels' friction zone is [solver].friction_holding_zone while the vehicle stands still: from
 # when every wheel's centre and rim (relative to its module) are slower than HOLD_ENTER_SPEED
 # [m/s] until one is faster than HOLD_LEAVE_SPEED. Regularised friction lets a held wheel creep
@@ -175,7 +179,7 @@ class Plant:
         self._coarse_factor = solver["coarse_step_factor"]
         self._coarse_step = self._coarse_factor * self._step
         self.coarse_exchange_steps = 0  # exchange steps integrated at the coarse step
-        self.edge_exchange_steps = 0  # and at half of it, near an edge (see STOP_MARGIN)
+        self.edge_exchange_steps = 0  # and at half of it (see STOP_MARGIN)
         self._edge_factor = self._coarse_factor // 2 if self._coarse_factor >= 4 else 1
         # (link, lower and upper limit, margin) of each joint stop
         self._stops = [(link, lower, upper, STOP_MARGIN["angular" if link == m.BEND else "linear"])
@@ -333,7 +337,7 @@ class Plant:
         self._body_clearances, self._body_speed = clearances, math.sqrt(step_sq) / eps
         self._update_holding(wheel_velocities, q_t)
         quiet = self._is_quiet_on_surface(q, q_t, rotations, wheels, wheel_velocities)
-        self._quiet_factor = self._coarse_factor if quiet else 1
+        self._quiet_factor = self._coarse_factor if quiet else self._edge_factor
         return list(self._wheel_loads)
 
     def _is_quiet_on_surface(self, q: list, q_t: list, rotations: list, wheels: list, wheel_velocities: list) -> bool:
@@ -397,7 +401,7 @@ class Plant:
         """How many integrator steps the state lets the next exchange step take at once (see
         COARSE_MARGIN and below): the coarse step where every wheel is clear of the terrain or
         rolling on one segment away from its ends, with little slip, and no joint moves into its
-        stop; half of it where only some wheel is near an edge or corner; else one."""
+        stop; half of it elsewhere."""
         radius, dt = self._vehicle["wheel_radius"], self._coarse_step
         speed = max(math.hypot(vx, vz) for vx, vz in wheel_velocities)  # the fastest wheel's
         reach = radius + COARSE_MARGIN + 2.0 * speed * dt
@@ -414,16 +418,16 @@ class Plant:
                 continue
             direction_x, direction_z, offset_x, offset_z = contact
             if math.hypot(offset_x, offset_z) > radius:  # near the ground, not on it: about to land
-                return 1
+                return self._edge_factor
             # the wheel's rotation rate about +y (the motion is in the vertical plane): the
             # middle module's pitch, the bend (front wheels), its own joint
             omega = pitch_rate + q_t[m.WHEELS[index]] + (q_t[m.BEND] if index < 2 else 0.0)
             # the wheel's material point at the contact: centre velocity + omega x (contact - centre)
             slip = (vx - omega * offset_z) * direction_x + (vz + omega * offset_x) * direction_z
             if abs(slip) > slip_limit:
-                return 1
+                return self._edge_factor
         if not self._joints_clear_of_stops(q, q_t, dt):
-            return 1
+            return self._edge_factor
         return self._edge_factor if near_edge else self._coarse_factor
 
     def _joints_clear_of_stops(self, q: list, q_t: list, dt: float) -> bool:

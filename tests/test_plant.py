@@ -284,11 +284,11 @@ def test_chosen_steps_agree_with_a_ten_times_finer_fixed_step_over_each_obstacle
     else:
         assert front_z.min() < 0.16 and front_z[-1] > 0.19  # into the ditch and out again
     if drive == "spinning":
-        assert coarse_steps == edge_steps == 0  # spinning wheels, and the torque jumps at the start and end
+        assert coarse_steps == 0  # the rear torque beyond the traction, and its jumps at the start and end
+        assert edge_steps >= 10  # the coast with the rear wheels still slipping (of its 20)
     else:
         assert coarse_steps >= 30  # the roll up to the obstacle and the coast (of 90)
-        if obstacle != "step":  # rolling over the edge (at the step the wheels push into the corner)
-            assert edge_steps >= 5
+        assert edge_steps >= 5  # rolling over the edge, or onto the step with slipping wheels
     # Tolerance: 5 mm in position and 0.01 rad in pitch over the whole run: small against the
     # obstacles and the controller's thresholds (r/4 = 50 mm); an open-loop run amplifies the
     # integration error at each impact, and a fixed 10 ms step is 10 to 38 mm off here.
