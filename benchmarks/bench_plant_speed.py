@@ -6,8 +6,8 @@ directory (removed at the end) and run with PYTHONPATH pointing at it; every run
 source tree it imported. Runs alternate (baseline, new, baseline, new, ...) so that the
 machine's load falls on both alike; the table gives medians of the wall and CPU time of
 run_scenario(..., coupling="standalone", plots=False) alone (no interpreter start), their
-ratio, the simulated time of each and the ratio of the real-time factors, and the load average
-before and after.
+ratio, the simulated time of each and the ratio of the real-time factors (in wall and in CPU
+time), and the load average before and after.
 
     .venv/bin/python benchmarks/bench_plant_speed.py [--repeats 3] [--baseline 04e1e17]
 """
@@ -90,15 +90,18 @@ def main() -> None:
 
     print(f"\nbaseline {args.baseline} against {NEW_TREE}; medians of {args.repeats} alternating runs each")
     # the two trees' controllers may end a course at different times (an earlier emergency stop):
-    # the real-time factor (simulated s per wall s) compares the plant's speed where they differ
+    # the real-time factor (simulated s per wall s) compares the plant's speed where they differ;
+    # on a loaded machine the wall time is mostly waiting for a core, so the same ratio is also
+    # given in CPU time
     print(f"{'case':<26} {'baseline wall':>13} {'new wall':>9} {'ratio':>6} {'baseline CPU':>13} {'new CPU':>8} "
-          f"{'ratio':>6} {'simulated (baseline, new)':>26} {'RTF ratio':>9}")
+          f"{'ratio':>6} {'simulated (baseline, new)':>26} {'RTF ratio':>9} {'CPU RTF ratio':>13}")
     for name, runs in rows:
         wall, cpu, simulated = medians(runs, "wall"), medians(runs, "cpu"), medians(runs, "sim_time")
         rtf_ratio = (simulated["new"] / wall["new"]) / (simulated["baseline"] / wall["baseline"])
+        cpu_rtf_ratio = (simulated["new"] / cpu["new"]) / (simulated["baseline"] / cpu["baseline"])
         print(f"{name:<26} {wall['baseline']:>11.2f} s {wall['new']:>7.2f} s {wall['baseline'] / wall['new']:>6.2f} "
               f"{cpu['baseline']:>11.2f} s {cpu['new']:>6.2f} s {cpu['baseline'] / cpu['new']:>6.2f} "
-              f"{simulated['baseline']:>14.2f} s, {simulated['new']:>6.2f} s {rtf_ratio:>9.2f}")
+              f"{simulated['baseline']:>14.2f} s, {simulated['new']:>6.2f} s {rtf_ratio:>9.2f} {cpu_rtf_ratio:>13.2f}")
     print("load average (1, 5, 15 min): before " + ", ".join(f"{x:.2f}" for x in load_before)
           + "; after " + ", ".join(f"{x:.2f}" for x in load_after))
 
