@@ -52,8 +52,10 @@ GYRO_STREAM = 1
 # integrator steps half the coarse step at once (at a coarse_step_factor of at least 4): over the
 # obstacles of tests/test_plant.py as close to the 10x finer step as 2.5 ms (at most 4.0 mm
 # against 3.6, the ditch with spinning wheels). On the standard course that takes 1072 of the
-# 3390 exchange steps at 2.5 ms to 5 ms, 5 % less CPU; the traction and body contact at 5 ms too
-# was 7.8 mm off on the step (wheels pushing into its corner).
+# 3390 exchange steps at 2.5 ms to 5 ms; with the Jacobian reused at 5 ms (_newton_jacobian),
+# 17 % fewer Jacobians, 5 % fewer Newton and 8 % fewer discontinuous iterations (CPU 0.95 to 0.98
+# of before in three benchmark runs at load 4-5). The traction and body contact at 5 ms too was
+# 7.8 mm off on the step (wheels pushing into its corner).
 # The wheels' friction zone is [solver].friction_holding_zone while the vehicle stands still: from
 # when every wheel's centre and rim (relative to its module) are slower than HOLD_ENTER_SPEED
 # [m/s] until one is faster than HOLD_LEAVE_SPEED. Regularised friction lets a held wheel creep
@@ -532,10 +534,10 @@ class Plant:
         every coarse exchange step paid a full Jacobian (31 passes of the tree's equations of
         motion by finite differences, more than half of its cost); the modified Newton iteration
         asks again where the old one does not converge fast enough. At half the coarse step the
-        reuse took 4 % off the standard course's CPU (6.88 s against 7.20 s, 3 alternating runs)
-        with the accuracy test's figures unchanged. Exchange steps at step_size keep Exudyn's new
-        one: reused there too, the accuracy test's ditch with spinning wheels came 4.9 mm from
-        the finer step, against 3.6 mm, for no measurable gain on the standard course."""
+        reuse took 4 % off the standard course's CPU (6.88 s against 7.20 s, 3 alternating runs
+        at load 4-5) with the accuracy test's figures unchanged. Exchange steps at step_size keep
+        Exudyn's new one: reused there too, the accuracy test's ditch with spinning wheels came
+        4.9 mm from the finer step, against 3.6 mm, for no measurable gain on the standard course."""
         step = solver.it.currentStepSize
         if self._jacobian_reusable and step == self._jacobian_step:
             self._jacobian_reusable = False
