@@ -31,6 +31,7 @@ class Task:
     bend: float | None = None          # bend angle goal [rad]; None: passive
     bend_rate: float = 0.0             # [rad/s] the goal is approached at this rate
     bend_gain: float = 1.0             # scale of the bend regulator's gains (the descent drops it tenfold)
+    bend_load_kept: bool = False       # a change of bend_gain keeps the torque the integral holds (the load carried)
     bend_torque: float = 0.0           # [N m] fed forward on the bend regulator (a load known from the geometry)
     ext_front: float = 0.0             # extension goals [m]
     ext_rear: float = 0.0
@@ -73,6 +74,7 @@ class Drives:
         self.bend_ramp = Ramp(0.0, s.period)
         self.ext_ramps = {"front": Ramp(0.0, s.period), "rear": Ramp(0.0, s.period)}
         self.bend_active = False
+        self.bend_gain = 1.0           # the bend regulator's gain scale at the last period
         # the weights the drives carry, fed forward while a task says so [N, N m]; when one ends,
         # its last value goes into its regulator's integral, so that the drive's output does not
         # jump while the load is still there (an emergency stop with the front raised)
@@ -121,6 +123,9 @@ class Drives:
             if not self.bend_active:
                 self.bend_ramp.reset(sensors["bend_angle"])
                 self.bend_active = True
+            if task.bend_load_kept and task.bend_gain != self.bend_gain and task.bend_gain > 0:
+                self.bend_pid.integral *= self.bend_gain / task.bend_gain
+            self.bend_gain = task.bend_gain
             goal = min(max(task.bend, v.bend_min), v.bend_max)
             self.bend_ramp.toward(goal, task.bend_rate)
             torque = self.bend_pid.step(self.bend_ramp.value - sensors["bend_angle"],

@@ -67,6 +67,7 @@ class Settings:
     climb: dict[str, float]
     descent: dict[str, float]
     ditch: dict[str, float]
+    emergency: dict[str, float]
     heading: dict[str, float]
     wheel_gains: Gains
     bend_gains: Gains
@@ -97,7 +98,8 @@ def load_settings(vehicle_params: Mapping[str, Mapping[str, Any]], speed: float,
         stage_timeout=merged["stage_timeout"], vehicle=vehicle,
         thresholds=_scaled(merged["thresholds"], r), speeds=_scaled(merged["speeds"], r),
         tolerances=_scaled(merged["tolerances"], r), climb=_scaled(merged["climb"], r),
-        descent=_scaled(merged["descent"], r), ditch=_scaled(merged["ditch"], r), heading=_scaled(merged["heading"], r),
+        descent=_scaled(merged["descent"], r), ditch=_scaled(merged["ditch"], r),
+        emergency=_scaled(merged["emergency"], r), heading=_scaled(merged["heading"], r),
         wheel_gains=Gains(**merged["pid"]["wheel"]), bend_gains=Gains(**merged["pid"]["bend"]),
         extension_gains=Gains(**merged["pid"]["extension"]), heading_gains=Gains(**merged["pid"]["heading"]),
         source=str(source))
@@ -115,6 +117,7 @@ def _validate(table: Mapping[str, Any], source: str | Path) -> None:
             check_range(table["pid"][name][key], 0.0, None, source, f"pid.{name}.{key}")
     check_range(table["thresholds"]["stop_height"], 0.0, None, source, "thresholds.stop_height")
     check_range(table["descent"]["bend_gain_drop"], 0.0, 1.0, source, "descent.bend_gain_drop")
+    check_range(table["emergency"]["rest_bend_gain"], 0.0, 1.0, source, "emergency.rest_bend_gain")
     check_range(table["climb"]["rear_up_level_fraction"], 0.0, 1.0, source, "climb.rear_up_level_fraction")
     for key, value in table["speeds"].items():
         check_range(value, 1e-6, None, source, f"speeds.{key}")

@@ -4,12 +4,14 @@ emergency stop); the whole table (every obstacle at friction 0.3, 0.5, 0.7) is s
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 
 from controller import Controller, load_settings
 from cosim.outcome import OutcomeMonitor
 from cosim.standalone import simulate_standalone
+from interface.config import load_toml
 from interface.scenario import scenario_from_dict
 from interface.signals import MODES, SENSOR_NAMES
 
@@ -255,3 +257,30 @@ def test_the_emergency_stop_holds_on_level_ground_in_jacobi_order_with_20_ms_of_
                                                "obstacles": [{"type": "descent", "x": OBSTACLE_X, "depth": 1.0}]},
                                    "sensors": {"latency": 0.02}}, source="test")
     assert movement_after_the_stop(scenario, "jacobi") < 0.05
+
+
+def test_the_stop_at_the_foot_of_a_ramp_holds_in_jacobi_order_with_20_ms_of_latency():
+    # step_on_ramp (a 0.25 m step half way up a 10 deg ramp) in Jacobi order with 20 ms: the climb
+    # stops at the ramp's foot with the middle wheels in the air (at 11.2 s). Halted and straight (13.1 s),
+    # the frame bridging from its front to its rear wheels, the bend regulator at full gain swung
+    # the bend torque to its limit from 16 s; the vehicle bounced, rolled 7.9 m back down the ramp
+    # and tipped over at 38.8 s (emergency.retract). Now it stands: once straight the middle axle
+    # moves 2.9 cm over 10 s (0.3 mm/s after that)
+    data = load_toml(Path(__file__).parents[1] / "scenarios" / "step_on_ramp.toml")
+    scenario = scenario_from_dict({**data, "sensors": {"latency": 0.02}}, source="test")
+    settings = load_settings(scenario.params, scenario.speed)
+    halted, pitch = {}, []
+
+    def on_row(t, row):
+        pitch.append(abs(row["pitch"]))
+        if row["mode"] == MODES.index("emergency_stop") and row["stage"] >= 2:
+            halted.setdefault("t", t)
+            halted.setdefault("x", row["x"])
+            halted["moved"] = max(halted.get("moved", 0.0), abs(row["x"] - halted["x"]))
+            halted["last"] = t
+
+    simulate_standalone(scenario, Controller(settings), settings.period, on_row, algorithm="jacobi",
+                        should_stop=lambda: "t" in halted and halted["last"] >= halted["t"] + 10.0)
+    assert halted["last"] >= halted["t"] + 10.0 - 1e-9, halted
+    assert halted["moved"] < 0.05, halted
+    assert max(pitch) < math.radians(20.0)

@@ -56,9 +56,18 @@ def straighten(c: Context, sensors: Sensors):
 
 
 def retract(c: Context, sensors: Sensors):
-    """Then the modules retract; the vehicle stays stopped."""
-    return (Task(wheels=dict(HELD), wheels_from_measured=True, bend=0.0, bend_rate=c.settings.speeds["land_rate"]),
-            STAY)
+    """Then the modules retract; the vehicle stays stopped. The frame is straight and stands on its
+    front and rear wheels at least, so the bend regulator no longer swings the front module (what
+    its gains are designed on, 9.1 kg m^2) but bridges between the two: with the middle wheels in
+    the air (a stop at a ramp's foot, the middle axle raised by the climb) bending it moves the
+    middle axle up and down, the front module turning about its wheels and the middle and rear
+    ones about theirs, about a third of that inertia, where the designed gains have no phase
+    margin left at 30 ms of delay (step_on_ramp in Jacobi order and 20 ms: the bend torque swung to
+    its limit, the vehicle bounced off the ground, rolled 7.9 m back down the ramp and tipped). At
+    rest_bend_gain (0.3) the loop keeps 51 deg there and 26 deg on the free front module; the
+    load the integral holds is kept through the change."""
+    return (Task(wheels=dict(HELD), wheels_from_measured=True, bend=0.0, bend_rate=c.settings.speeds["land_rate"],
+                 bend_gain=c.settings.emergency["rest_bend_gain"], bend_load_kept=True), STAY)
 
 
 STAGES = (
