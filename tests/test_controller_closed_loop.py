@@ -284,3 +284,27 @@ def test_the_stop_at_the_foot_of_a_ramp_holds_in_jacobi_order_with_20_ms_of_late
     assert halted["last"] >= halted["t"] + 10.0 - 1e-9, halted
     assert halted["moved"] < 0.05, halted
     assert max(pitch) < math.radians(20.0)
+
+
+@pytest.mark.parametrize("bend_deg,ext_front,ranges,expected", [
+    (-10.0, 0.0, (0.06, 0.05), "step_climb"),      # the front wheels dropped into a narrow pit, beam 2 on its far wall's top
+    (0.0, 0.0, None, "nominal"),                    # level ground: beam 2 hits r ahead
+    (-11.6, 0.2, (0.224, 0.179), "step_descent"),  # the front nosing into a depression (4906d2faf238): H2 -0.16 at 0.098 m
+], ids=["pit", "level", "depression"])
+def test_a_wall_right_ahead_is_a_step_whatever_height_it_reads(bend_deg, ext_front, ranges, expected):
+    # 1ba807b181a2, 1e18c3e36e02, fcec112c6665 (dense courses): a maneuver ended with the front axle
+    # past a narrow pit's edge, rangefinder 2 looking beyond the pit; the front wheels dropped in and
+    # stood against the far wall, whose top the beam met at the middle wheels' level (H2 0.001 m at
+    # 0.03 m): taken for level ground, nominal pushed until the run timed out. Now nominal pushes
+    # for wall_time, then climbs
+    scenario = scenario_from_dict({"name": "wall", "end_time": 1.0, "goal_x": 5.0, "speed": 0.3,
+                                   "terrain": {"friction": 0.5, "obstacles": []}}, source="test")
+    settings = load_settings(scenario.params, scenario.speed)
+    sensors = level_sensors(settings, 0.0, math.radians(bend_deg), ext_front)
+    if ranges is not None:
+        sensors["range_1"], sensors["range_2"] = ranges
+    controller = Controller(settings)
+    standing = round(settings.thresholds["wall_time"] / settings.period)   # pushing for wall_time first
+    modes = [controller.step(k * settings.period, sensors)["mode"] for k in range(standing + settings.confirm_samples)]
+    assert MODES[modes[standing - 2]] == ("step_descent" if expected == "step_descent" else "nominal")
+    assert MODES[modes[-1]] == expected, [MODES[m] for m in modes[-5:]]

@@ -18,7 +18,7 @@ class Selection:
     """What the selection keeps between periods: the mode the estimates ask for and for how many
     periods in a row (a switch needs confirm_samples), where rangefinder 2 last saw level
     ground (the near edge of a depression), and the terrain rangefinder 2 has swept ahead of the
-    front wheels (track_terrain)."""
+    front wheels (track_terrain), and for how long the front has stood at a wall in nominal."""
     candidate: int = NOMINAL
     count: int = 0
     edge_seen_x: float | None = None
@@ -26,9 +26,10 @@ class Selection:
     hit_from_front: tuple[float, float] | None = None   # beam 2's hit now, from the front wheels' contact (dx, dz) [m]
     height: float = 0.0               # the middle axle's height, dead-reckoned from the odometry and its pitch [m]
     travelled: float | None = None    # the odometry at the last period
+    at_wall: int = 0                  # periods in a row rangefinder 2 has faced a wall (facing_wall) in nominal
 
     def reset(self) -> None:
-        self.candidate, self.count = NOMINAL, 0
+        self.candidate, self.count, self.at_wall = NOMINAL, 0, 0
 
 
 def track_terrain(settings: Settings, selection: Selection, middle_x: float, sensors: Sensors, e2: Estimate) -> None:
@@ -83,7 +84,8 @@ def select(settings: Settings, selection: Selection, mode: int, time_in_stage: f
     or roll close to tipping (tipping), or a stage that has not ended within stage_timeout, is
     the emergency stop.
     From nominal: the obstacle mode the estimates ask for, confirmed, unless the terrain ahead is
-    drivable (drivable_ahead: a ramp)."""
+    drivable (drivable_ahead: a ramp); the front standing at a wall (facing_wall) for wall_time is a
+    step to climb."""
     th = settings.thresholds
     track_terrain(settings, selection, middle_x, sensors, estimates[1])
     if mode != EMERGENCY_STOP and tipping(settings, sensors):
@@ -96,13 +98,32 @@ def select(settings: Settings, selection: Selection, mode: int, time_in_stage: f
     drivable = drivable_ahead(settings, selection)
     if e2.hit and drivable:
         selection.edge_seen_x = middle_x + e2.x
-    wanted = NOMINAL if drivable else classify(settings, e1, e2,
-                                               ditch_width(settings, selection.edge_seen_x, middle_x, e1))
+    selection.at_wall = selection.at_wall + 1 if facing_wall(settings, e2) else 0
+    if selection.at_wall * settings.period >= th["wall_time"]:   # nominal's push has not taken the front over it
+        wanted = STEP_CLIMB
+    else:
+        wanted = NOMINAL if drivable else classify(settings, e1, e2,
+                                                   ditch_width(settings, selection.edge_seen_x, middle_x, e1))
     selection.count = selection.count + 1 if wanted == selection.candidate else 1
     selection.candidate = wanted
     if wanted != NOMINAL and selection.count >= settings.confirm_samples:
         return Switch(wanted, obstacle_found(wanted, selection.edge_seen_x, middle_x, e1, e2))
     return None
+
+
+def facing_wall(settings: Settings, e2: Estimate) -> bool:
+    """Rangefinder 2 reads ground at the middle wheels' level (|H2| <= ground) within wall_range of
+    its sensor: on ground of any slope under the front wheels it hits about r ahead, so it meets a
+    wall's top edge. With the front wheels dropped into a pit too narrow to be seen (a maneuver
+    that ended with the front axle past the pit's edge, the beam looking beyond it) that is the far
+    wall (1ba807b181a2, 1e18c3e36e02, fcec112c6665: the front wheels against it in nominal mode,
+    H2 0.001 m at 0.03 m, until the run timed out). Held for wall_time, the climb lifts the front
+    and measures the step (pos 2); sooner, it took a gap the six wheels push the front over on a
+    slope (ad55c276cf16: a 0.34 m wide ditch at a ramp's top, 2.2 s at its far wall). A short hit
+    below that level is the front module nosing into a depression (4906d2faf238: H2 -0.16 m at
+    0.098 m after a climb): classify's."""
+    th = settings.thresholds
+    return e2.hit and abs(e2.H) <= th["ground"] and e2.L < th["wall_range"]
 
 
 def tipping(settings: Settings, sensors: Sensors) -> bool:
