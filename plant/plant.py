@@ -167,6 +167,7 @@ class Plant:
         relief = scenario.relief
         mesh = mesh_from_relief(relief) if relief is not None else None
         self._surface = Surface(*mesh) if mesh is not None else None
+        self._relief = relief
         self._kinematics = Kinematics(vehicle)
         # rangefinders 1-3: module (front, front, rear), mount along its axis, beam in its frame
         angles = np.radians([sensors[f"range_{i}_angle_deg"] for i in (1, 2, 3)])
@@ -580,21 +581,26 @@ class Plant:
         s = self._sensors
         range_max = s["range_max"]
 
+        emitters = [[axles[module][k] + mount * rotations[module][k][0] for k in range(3)]
+                    for module, mount, _, _ in self._rangefinders]
         if self._surface is None:
             ranges = []
-            for module, mount, beam_x, beam_z in self._rangefinders:
-                axle, rotation = axles[module], rotations[module]
+            for (module, _, beam_x, beam_z), emitter in zip(self._rangefinders, emitters):
+                rotation = rotations[module]
                 ranges.append(self._profile.ray_cast(
-                    axle[0] + mount * rotation[0][0], axle[2] + mount * rotation[2][0],
+                    emitter[0], emitter[2],
                     rotation[0][0] * beam_x + rotation[0][2] * beam_z, rotation[2][0] * beam_x + rotation[2][2] * beam_z,
                     range_max))
+            grounds = [self._profile.height_at(emitter[0]) for emitter in emitters]
         else:
-            beams = [(axles[module], rotations[module], mount, beam_x, beam_z)
-                     for module, mount, beam_x, beam_z in self._rangefinders]
             ranges = self._surface.ray_casts(
-                [[axle[k] + mount * rotation[k][0] for k in range(3)] for axle, rotation, mount, _, _ in beams],
-                [[rotation[k][0] * beam_x + rotation[k][2] * beam_z for k in range(3)]
-                 for _, rotation, _, beam_x, beam_z in beams], range_max)
+                emitters, [[rotations[module][k][0] * beam_x + rotations[module][k][2] * beam_z for k in range(3)]
+                           for module, _, beam_x, beam_z in self._rangefinders], range_max)
+            grounds = self._relief.height(np.array([e[0] for e in emitters]), np.array([e[1] for e in emitters])).tolist()
+        # An emitter pressed into the terrain (a module's nose, 5 cm beyond its wheel's rim, pushed
+        # against a wall) has its window on the surface: the shortest range, not the nothing that
+        # a beam cast from inside the solid finds (range_max, read as an abyss).
+        ranges = [0.0 if emitter[2] < ground else r for r, emitter, ground in zip(ranges, emitters, grounds)]
         if s["range_noise_std"] > 0:
             ranges = [r + noise for r, noise in zip(ranges, self._rng.normal(0.0, s["range_noise_std"], 3).tolist())]
         if s["range_dropout"] > 0:

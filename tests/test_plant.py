@@ -206,6 +206,26 @@ def test_nothing_in_range_reads_range_max():
     plant.close()
 
 
+@pytest.mark.parametrize("cross_slope_deg", [None, 2.0])   # the profile, and the 3D mesh
+def test_an_emitter_pressed_into_a_wall_reads_the_shortest_range(cross_slope_deg):
+    """Driven against a 0.5 m wall, the front module's nose stops with the rangefinders' emitter
+    (0.25 m ahead of the axle) a few millimetres inside the wall: it reads 0, not range_max (an
+    abyss, which stopped dense courses with the front against a pit's far wall)."""
+    step_x = 1.75
+    data = {"name": "wall", "end_time": 10.0, "goal_x": 3.0,
+            "terrain": {"friction": 0.5, "obstacles": [{"type": "step", "x": step_x, "height": 0.5}]}}
+    if cross_slope_deg is not None:
+        data["terrain"]["cross_slope_deg"] = cross_slope_deg
+    plant = Plant(scenario_from_dict(data))
+    assert (plant._surface is None) == (cross_slope_deg is None)
+    out = run(plant, 1.0, {name: 15.0 for name in WHEEL_TORQUES})
+    mount = plant._params["sensors"]["range_1_mount_x"]
+    emitter_x = drawn(plant)["axles"][0][0] + mount * math.cos(out["pitch"])
+    plant.close()
+    assert step_x < emitter_x < step_x + 0.02
+    assert out["range_1"] == 0.0 and out["range_2"] == 0.0
+
+
 @pytest.mark.parametrize("command, signal, limit_key, sign", [
     (FORCE_EXT_FRONT, "ext_front", "extension_max", 1.0),
     (FORCE_EXT_FRONT, "ext_front", None, -1.0),
