@@ -332,6 +332,39 @@ def test_after_a_small_step_the_climb_waits_until_the_rear_wheels_are_up():
     assert run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(pitch_deg=0.5))[1] == NextStage()
 
 
+def test_a_top_seen_below_the_wheels_is_no_step_and_the_selection_decides_again():
+    # the "wall" the climb was given is a drop's edge (a false far wall): the beams pass beyond it
+    # onto the lower level; climbing it sent the vehicle over that edge on its middle wheels
+    _, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=0.0), sensors_of(drop_profile(1.0, 0.4)))
+    assert next_ == Switch(NOMINAL)
+    _, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=1.1), sensors_of(step_profile(1.1, 0.25)))
+    assert next_ == Stay()
+
+
+def test_the_climb_ends_with_the_rear_up_though_the_middle_wheels_are_down_in_what_follows():
+    # the next ditch or drop under the middle wheels pitches the middle module nose down: the rear
+    # wheels are up (higher than the middle ones), retracted, on ground and past the edge
+    step = StepObstacle(wall_x=-1.0, height=0.25, lift=0.5)
+    top = SPACING * math.sin(math.radians(20.0))   # the rear wheels on it, the middle ones at 0
+    on_top = [(-10.0, top), (0.3, top), (0.3, 0.0), (20.0, 0.0)]
+    assert run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(on_top, pitch_deg=-20.0))[1] == NextStage()
+    # the same pitch with the rear wheels in the air over the top: not yet
+    assert run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(pitch_deg=-20.0))[1] == Stay()
+
+
+@pytest.mark.parametrize("start_pitch_deg,pitch_deg,stops", [(15.0, 2.0, False), (15.0, -9.0, True),
+                                                             (-9.0, -15.0, False), (-9.0, -18.0, True)])
+def test_the_middle_module_going_nose_down_over_the_edge_is_an_emergency_stop(start_pitch_deg, pitch_deg, stops):
+    # it levels from where it began (nose up on the wall, or nose down out of a trench), but nose
+    # down by more than the limit it goes down the far side of what follows, on its middle wheels
+    step = StepObstacle(wall_x=5.0, height=0.25, lift=0.5)
+    start = sensors_of(pitch_deg=start_pitch_deg, ext_front=EXT_MAX, ext_rear=EXT_MAX)
+    memory = stage_of(STEP_CLIMB, "middle_over_edge").memory(Context(settings(), 0.0, 0.0, step), start)
+    now = sensors_of(pitch_deg=pitch_deg, ext_front=EXT_MAX, ext_rear=EXT_MAX)
+    _, next_ = run_stage(STEP_CLIMB, "middle_over_edge", step, now, memory=memory)
+    assert (next_ == Switch(EMERGENCY_STOP)) == stops
+
+
 def test_descent_ends_when_rangefinder_3_sees_ground_under_the_level_rear_wheels():
     drop = DropObstacle(edge_x=1.0, depth=0.5)
     over_edge = sensors_of(drop_profile(-0.4, 0.3))      # rear wheels over the edge

@@ -13,7 +13,8 @@ import math
 from dataclasses import dataclass
 
 from ..drives import Task
-from ..stage import BRAKED, EMERGENCY, STAY, NEXT_STAGE, Context, Sensors, Stage, counterweight, ended
+from ..stage import (BRAKED, EMERGENCY, NEXT_STAGE, NOMINAL, STAY, Context, Sensors, Stage, Switch, counterweight,
+                     ended)
 
 
 @dataclass
@@ -37,6 +38,11 @@ def lift_front(c: Context, sensors: Sensors):
             m.height = max(m.height, e.H)
         elif e.x >= wall + cl["top_margin"] and m.goal is None:
             m.height = max(m.height, e.H)
+            if m.height < cl["no_step_height"]:
+                # No wall rose there: the step was a false one (a descent's far-wall watch once took
+                # the next drop's lower level for it; climbed, the vehicle went over that drop's edge
+                # balanced on its middle wheels and tipped over). Fig. 3 decides again from nominal.
+                return None, Switch(NOMINAL)
             lift = min(1.0, (m.height + cl["lift_clearance"]) / c.front_length(sensors))
             m.goal = math.asin(lift)   # the front module's pitch, in the world's vertical
     if m.height > th["stop_height"] or sensors["incl_rear_pitch"] > cl["tip_pitch"]:
@@ -95,10 +101,20 @@ def land_front(c: Context, sensors: Sensors):
     return task, NEXT_STAGE
 
 
+@dataclass
+class OverEdge:
+    start_pitch: float               # the middle module's pitch when the stage began, if nose down
+
+
 def middle_over_edge(c: Context, sensors: Sensors):
     """Pos 4: rear and front wheels drive, the bend keeps the front module level (so the middle
-    wheels ride just above the top), until the middle axle is past the edge."""
+    wheels ride just above the top), until the middle axle is past the edge. The middle module
+    rises or levels here; pitching nose down it is going down the far side of something (the
+    front wheels over a ditch or drop beyond the top, the rear wheels up): held level, the front
+    gives it no support and it tipped over forwards: emergency stop."""
     o, cl, emax = c.obstacle, c.settings.climb, c.v.extension_max
+    if sensors["incl_rear_pitch"] < c.memory.start_pitch - cl["middle_drop_pitch"]:
+        return None, EMERGENCY
     bend = cl["front_level"] - sensors["incl_rear_pitch"]
     creep = cl["creep"]
     task = Task(wheels={"front": creep, "rear": creep}, bend=bend, bend_rate=cl["land_rate"],
@@ -114,7 +130,9 @@ def pull_up_rear(c: Context, sensors: Sensors):
     top just under the rear wheels, with the middle module level, the bend goes passive and the
     wheels settle. Ends with the middle module level, the rear module retracted and ground
     under the rear wheels (level alone is not enough: the reaction can hold the rear wheels in
-    the air short of the wall)."""
+    the air short of the wall). Pitched nose down is level enough: the rear wheels are then
+    higher than the middle ones, which have met what follows the step (a ditch or a drop 0.3 to
+    2 m on: the stage waited for a level that never came, 30 s, then the emergency stop)."""
     cl, tol, th = c.settings.climb, c.settings.tolerances, c.settings.thresholds
     creep = cl["creep"]
     H3 = c.rear_world_estimate(sensors).H
@@ -137,7 +155,7 @@ def pull_up_rear(c: Context, sensors: Sensors):
     # axle is past the edge.
     rear_past = c.middle_x - c.rear_length(sensors) >= c.obstacle.wall_x + cl["rear_past_edge"]
     done = (abs(H3) <= th["ground"] and sensors["ext_rear"] <= tol["extension"]
-            and abs(sensors["incl_rear_pitch"]) <= level and rear_past)
+            and sensors["incl_rear_pitch"] <= level and rear_past)
     return task, ended(done)
 
 
@@ -146,6 +164,7 @@ STAGES = (
     Stage(lift_front, memory=lambda c, s: Lift()),
     Stage(approach),
     Stage(land_front, odometry="rear", memory=lambda c, s: Landing(start_pitch=s["incl_rear_pitch"])),
-    Stage(middle_over_edge, odometry="rear"),
+    Stage(middle_over_edge, odometry="rear",
+          memory=lambda c, s: OverEdge(start_pitch=min(s["incl_rear_pitch"], 0.0))),
     Stage(pull_up_rear),
 )
