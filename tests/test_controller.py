@@ -337,6 +337,9 @@ def test_a_top_seen_below_the_wheels_is_no_step_and_the_selection_decides_again(
     # onto the lower level; climbing it sent the vehicle over that edge on its middle wheels
     _, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=0.0), sensors_of(drop_profile(1.0, 0.4)))
     assert next_ == Switch(NOMINAL)
+    # pitched up, the front wheels are already up on a wall the rear ones are below: not nominal's
+    _, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=0.0), sensors_of(pitch_deg=6.0, bend_deg=-6.0))
+    assert next_ == Switch(EMERGENCY_STOP)
     _, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=1.1), sensors_of(step_profile(1.1, 0.25)))
     assert next_ == Stay()
 

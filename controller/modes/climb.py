@@ -41,8 +41,12 @@ def lift_front(c: Context, sensors: Sensors):
             if m.height < cl["no_step_height"]:
                 # No wall rose there: the step was a false one (a descent's far-wall watch once took
                 # the next drop's lower level for it; climbed, the vehicle went over that drop's edge
-                # balanced on its middle wheels and tipped over). Fig. 3 decides again from nominal.
-                return None, Switch(NOMINAL)
+                # balanced on its middle wheels and tipped over). Fig. 3 decides again from nominal,
+                # unless the middle module is pitched up: the front wheels are up on a wall the rear
+                # ones are still below, which nominal cannot drive up (it stood there until the run's
+                # time was out).
+                level = sensors["incl_rear_pitch"] <= c.settings.tolerances["level"]
+                return None, Switch(NOMINAL) if level else EMERGENCY
             lift = min(1.0, (m.height + cl["lift_clearance"]) / c.front_length(sensors))
             m.goal = math.asin(lift)   # the front module's pitch, in the world's vertical
     if m.height > th["stop_height"] or sensors["incl_rear_pitch"] > cl["tip_pitch"]:
