@@ -53,7 +53,6 @@ class StepObstacle:
     wall_x: float                    # where rangefinder 2 met the wall
     height: float | None = None      # measured while the front rises (pos 2)
     lift: float | None = None        # the bend angle that lifts the front wheels clear of it
-    next_wall_x: float | None = None # a wall beyond it, seen while it is climbed
 
 
 @dataclass

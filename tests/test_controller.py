@@ -368,21 +368,6 @@ def test_the_middle_module_going_nose_down_over_the_edge_is_an_emergency_stop(st
     assert (next_ == Switch(EMERGENCY_STOP)) == stops
 
 
-def test_a_wall_seen_beyond_the_top_while_the_middle_goes_over_is_the_next_climbs():
-    # the next step 0.3-2 m on: ended into nominal, the front wheels stood at its wall with the
-    # emitter inside it, blind (a drop too deep for the selection: the emergency stop)
-    step = StepObstacle(wall_x=-1.0, height=0.25, lift=0.5)
-    ahead = sensors_of(step_profile(1.5, 0.25))
-    memory = stage_of(STEP_CLIMB, "middle_over_edge").memory(Context(settings(), 0.0, 0.0, step), ahead)
-    for _ in range(settings().confirm_samples):
-        run_stage(STEP_CLIMB, "middle_over_edge", step, ahead, memory=memory)
-    assert step.next_wall_x == pytest.approx(1.5 - 0.6, abs=0.03)   # the odometry counts from the middle axle at 0.6
-    _, next_ = run_stage(STEP_CLIMB, "pull_up_rear", step, ahead)    # the rear up: done
-    assert next_ == Switch(STEP_CLIMB, StepObstacle(wall_x=step.next_wall_x))
-    assert run_stage(STEP_CLIMB, "pull_up_rear", StepObstacle(wall_x=-1.0, height=0.25, lift=0.5),
-                     sensors_of())[1] == NextStage()                  # nothing ahead: nominal
-
-
 def test_descent_ends_when_rangefinder_3_sees_ground_under_the_level_rear_wheels():
     drop = DropObstacle(edge_x=1.0, depth=0.5)
     over_edge = sensors_of(drop_profile(-0.4, 0.3))      # rear wheels over the edge

@@ -13,8 +13,8 @@ import math
 from dataclasses import dataclass
 
 from ..drives import Task
-from ..stage import (BRAKED, EMERGENCY, NEXT_STAGE, NOMINAL, STAY, STEP_CLIMB, Context, Sensors, Stage, StepObstacle,
-                     Switch, counterweight, ended)
+from ..stage import (BRAKED, EMERGENCY, NEXT_STAGE, NOMINAL, STAY, Context, Sensors, Stage, Switch, counterweight,
+                     ended)
 
 
 @dataclass
@@ -106,25 +106,8 @@ def land_front(c: Context, sensors: Sensors):
 
 
 @dataclass
-class NextWall:
-    count: int = 0                   # periods in a row rangefinder 2 has seen a wall ahead
-
-
-def next_wall_watch(c: Context, sensors: Sensors) -> None:
-    """A wall beyond the top, seen by rangefinder 2 while the middle and the rear come up
-    (confirm_samples in a row), is the next climb's: from nominal the selection would have to see
-    it again, and with the front wheels at it the emitter ends inside the wall and sees nothing
-    (taken for a drop too deep: the emergency stop)."""
-    o, th, m, e2 = c.obstacle, c.settings.thresholds, c.memory, c.world_estimate(sensors, 2)
-    seen = e2.hit and e2.H > th["step"] and c.middle_x + e2.x > o.wall_x + c.settings.climb["top_margin"]
-    m.count = m.count + 1 if seen else 0
-    if m.count >= c.settings.confirm_samples and o.next_wall_x is None:
-        o.next_wall_x = c.middle_x + e2.x
-
-
-@dataclass
-class OverEdge(NextWall):
-    start_pitch: float = 0.0         # the middle module's pitch when the stage began, if nose down
+class OverEdge:
+    start_pitch: float               # the middle module's pitch when the stage began, if nose down
 
 
 def middle_over_edge(c: Context, sensors: Sensors):
@@ -140,7 +123,6 @@ def middle_over_edge(c: Context, sensors: Sensors):
     creep = cl["creep"]
     task = Task(wheels={"front": creep, "rear": creep}, bend=bend, bend_rate=cl["land_rate"],
                 ext_front=emax, ext_rear=emax)
-    next_wall_watch(c, sensors)
     return task, ended(c.middle_x >= o.wall_x + cl["middle_past_edge"])
 
 
@@ -178,9 +160,6 @@ def pull_up_rear(c: Context, sensors: Sensors):
     rear_past = c.middle_x - c.rear_length(sensors) >= c.obstacle.wall_x + cl["rear_past_edge"]
     done = (abs(H3) <= th["ground"] and sensors["ext_rear"] <= tol["extension"]
             and sensors["incl_rear_pitch"] <= level and rear_past)
-    next_wall_watch(c, sensors)
-    if done and c.obstacle.next_wall_x is not None:
-        return None, Switch(STEP_CLIMB, StepObstacle(wall_x=c.obstacle.next_wall_x))
     return task, ended(done)
 
 
@@ -191,5 +170,5 @@ STAGES = (
     Stage(land_front, odometry="rear", memory=lambda c, s: Landing(start_pitch=s["incl_rear_pitch"])),
     Stage(middle_over_edge, odometry="rear",
           memory=lambda c, s: OverEdge(start_pitch=min(s["incl_rear_pitch"], 0.0))),
-    Stage(pull_up_rear, memory=lambda c, s: NextWall()),
+    Stage(pull_up_rear),
 )
