@@ -108,6 +108,17 @@ def test_a_056_drop_is_descended_without_tipping_at_friction_03():
     assert result["max_abs_pitch"] < math.radians(50)
 
 
+def test_a_drop_onto_a_10_deg_ramp_down_is_descended():
+    # a 0.47 m drop, a 10 deg ramp down 0.38 m past its foot, a 0.1 m step 1.1 m past the ramp
+    # (dense course 63e632e8ffb6): the vehicle rolled down the slope while the middle was
+    # lowered; the stage waited for the middle module's pitch of the drop, asin(0.47 / 0.8), that
+    # the ramp never gives, and the stage timeout stopped it
+    result = closed_loop({"type": "descent", "x": OBSTACLE_X, "depth": 0.47}, friction=0.41, end_time=60.0,
+                         more=[{"type": "ramp", "x": OBSTACLE_X + 0.38, "length": 2.24, "rise": -0.39},
+                               {"type": "step", "x": OBSTACLE_X + 3.5, "height": 0.1}])
+    check(result, "completed")
+
+
 def test_a_10_m_trench_too_narrow_to_climb_out_of_is_an_emergency_stop_short_of_the_edge():
     # 1.0 m x 0.3 m: the front wheels meet the far wall before the middle axle is over the near
     # edge; driven into, it tipped over

@@ -167,13 +167,18 @@ def lower_middle(c: Context, sensors: Sensors):
     """Pos 8: the bend regulator's gain drops tenfold and the bend opens, so the middle axle
     sinks smoothly onto the lower surface; the rear wheels hold, front and middle roll. The
     middle's weight is fed forward on the bend (hanging_middle_load): the soft regulator then
-    only has the motion to make, and the middle sinks at the bend's rate instead of falling."""
+    only has the motion to make, and the middle sinks at the bend's rate instead of falling.
+    The stage ends when the middle wheels are down: the middle module pitched as the drop makes
+    it, or the bend stopped short of that (the stall: the middle rests on ground higher than the
+    drop's foot, a ramp down beyond it, or the whole vehicle already past the edge). Waiting on
+    the pitch alone, a ramp down after the drop left the stage to its timeout."""
     s, o, tol = c.settings, c.obstacle, c.settings.tolerances
     pitch = math.asin(min(1.0, o.depth / c.rear_length(sensors)))
     task = Task(wheels={"rear": BRAKED}, bend=pitch + tol["level"], bend_rate=s.speeds["lower_rate"],
                 bend_gain=s.descent["bend_gain_drop"], bend_torque=hanging_middle_load(c, sensors),
                 ext_front=front_extension(s, o), ext_rear=c.v.extension_max)
-    return task, ended(sensors["incl_rear_pitch"] <= -pitch + tol["level"])
+    down = sensors["incl_rear_pitch"] <= -pitch + tol["level"]
+    return task, ended(down or c.bend_settled(task.bend, sensors))
 
 
 def rear_down(c: Context, sensors: Sensors):
@@ -181,11 +186,14 @@ def rear_down(c: Context, sensors: Sensors):
     sees ground under the rear wheels, level and retracted. The rear module stays extended until
     its wheels are down and the middle module level: retracted while its wheels are still up,
     it would pitch the vehicle nose down towards asin(depth / retracted spacing), 69 deg at
-    0.56 m, instead of the extended frame's 44."""
+    0.56 m, instead of the extended frame's 44. Down means the middle module pitched as the front
+    one (the bend straight within the level tolerance): on level ground that is the middle level,
+    on a ramp beyond the drop the slope's pitch (waiting for a level middle there, the stage ran
+    into its timeout)."""
     s, tol, th = c.settings, c.settings.tolerances, c.settings.thresholds
     creep = s.speeds["creep"]
     ground = abs(c.rear_estimate(sensors).H) <= th["ground"]
-    level = abs(sensors["incl_rear_pitch"]) <= tol["level"]
+    level = abs(sensors["incl_rear_pitch"] - sensors["incl_front_pitch"]) <= tol["level"]
     task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=-sensors["incl_rear_pitch"],
                 bend_rate=s.speeds["lower_rate"], bend_gain=s.descent["bend_gain_drop"],
                 ext_front=front_extension(s, c.obstacle), ext_rear=0.0 if level else c.v.extension_max,
