@@ -119,6 +119,17 @@ def test_a_drop_onto_a_10_deg_ramp_down_is_descended():
     check(result, "completed")
 
 
+def test_a_shallow_trench_whose_floor_reads_above_the_measured_depth_is_crossed():
+    # a 0.23 m drop, then a 1.47 m x 0.175 m trench (dense course 352808bfce6a, 20 ms latency):
+    # the trench's depth, one sample of rangefinder 2, measured 0.20 m; its floor, 2 cm higher,
+    # was taken for the far wall 0.2 m past the edge and the descent stopped before it
+    result = closed_loop({"type": "descent", "x": OBSTACLE_X, "depth": 0.227}, friction=0.51, end_time=70.0,
+                         more=[{"type": "ramp", "x": OBSTACLE_X + 1.611, "length": 0.532, "rise": -0.028},
+                               {"type": "ditch", "x": OBSTACLE_X + 2.718, "depth": 0.175, "width": 1.472}],
+                         latency=0.02)
+    check(result, "completed")
+
+
 def test_a_10_m_trench_too_narrow_to_climb_out_of_is_an_emergency_stop_short_of_the_edge():
     # 1.0 m x 0.3 m: the front wheels meet the far wall before the middle axle is over the near
     # edge; driven into, it tipped over

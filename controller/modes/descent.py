@@ -30,9 +30,11 @@ def watched(seen: bool, watch: Watch, settings: Settings) -> bool:
 
 @dataclass
 class Approach:
-    """What the stages before the edge watch for: a ditch, and a far wall rising from the lower level."""
+    """What the stages before the edge watch for: a ditch, and a far wall rising from the lower level
+    (floor: the lowest height rangefinder 1 has seen beyond the edge)."""
     ditch: Watch = field(default_factory=Watch)
     wall: Watch = field(default_factory=Watch)
+    floor: float = math.inf
 
 
 def narrowest_trench(settings: Settings, drop: DropObstacle) -> float:
@@ -62,12 +64,18 @@ def trench_watch(c: Context, sensors: Sensors) -> Switch | None:
     edge, they leave it): a far wall rising from the lower level beyond the edge (rangefinder 1
     above it by the trench_wall threshold) is kept, the climb out of the trench starts there
     (rear_down). A trench too wide to bridge and narrower than the descent and the climb need
-    (narrowest_trench) is the emergency stop, before the middle axle goes over the edge."""
-    o, th = c.obstacle, c.settings.thresholds
+    (narrowest_trench) is the emergency stop, before the middle axle goes over the edge.
+    The lower level is the drop's depth, or the floor rangefinder 1 has seen if that is higher:
+    the depth comes from one sample of rangefinder 2 as the descent began, and a trench's floor
+    read 2 cm above it once (dense course 352808bfce6a: 0.20 m measured, 0.18 m seen beyond the
+    edge, taken for a wall 0.2 m past the edge: an emergency stop before a 1.47 m trench)."""
+    o, th, m = c.obstacle, c.settings.thresholds, c.memory
     e1 = c.world_estimate(sensors, 1)
-    beyond = c.middle_x + e1.x > o.edge_x + c.v.wheel_radius
-    if o.far_x is None and watched(e1.hit and beyond and e1.H > -o.depth + th["trench_wall"], c.memory.wall,
-                                   c.settings):
+    beyond = e1.hit and c.middle_x + e1.x > o.edge_x + c.v.wheel_radius
+    if beyond:
+        m.floor = min(m.floor, e1.H)
+    lower = max(-o.depth, m.floor)
+    if o.far_x is None and watched(beyond and e1.H > lower + th["trench_wall"], m.wall, c.settings):
         o.far_x = c.middle_x + e1.x
     if o.far_x is not None and widest_ditch(c.settings) < o.far_x - o.edge_x < narrowest_trench(c.settings, o):
         return EMERGENCY   # (a narrower one is a ditch: approach_watch's test takes it as its beam climbs the wall)
