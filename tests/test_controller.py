@@ -352,6 +352,44 @@ def test_descent_hands_over_to_the_climb_when_the_front_meets_a_wall_before_the_
     assert switch.mode == STEP_CLIMB and switch.obstacle.wall_x - 0.6 == pytest.approx(0.95, abs=0.01)
 
 
+@pytest.mark.parametrize("pitch_deg,driven", [(0.0, {"rear"}), (5.0, {"middle", "rear"}), (-5.0, {"middle", "rear"})])
+def test_on_a_slope_the_middle_wheels_drive_to_the_edge_too(pitch_deg, driven):
+    # on a 5 deg ramp up the rear pair alone, light under the counterweight, let the vehicle roll
+    # back down it into the stage timeout (dense course 09b84e1b054a)
+    drop = DropObstacle(edge_x=5.0, depth=0.3)
+    task, _ = run_stage(STEP_DESCENT, "to_edge", drop, sensors_of(pitch_deg=pitch_deg, ext_rear=EXT_MAX))
+    assert {group for group, speed in task.wheels.items() if speed} == driven
+
+
+def test_lowering_the_middle_ends_when_the_bend_stops_short_of_the_drops_pitch():
+    # on a ramp down beyond the drop the middle module rests at the slope's pitch, never at
+    # asin(depth / rear length): the stage waited into its timeout (dense course 63e632e8ffb6)
+    s, drop = settings(), DropObstacle(edge_x=0.0, depth=0.47)
+    resting = sensors_of(pitch_deg=-10.0, bend_deg=2.0, ext_rear=EXT_MAX)
+    stage, stalls = stage_of(STEP_DESCENT, "lower_middle"), {}
+    for t, expected in ((0.0, Stay()), (s.tolerances["stall_time"] / 2, Stay()), (s.tolerances["stall_time"], NextStage())):
+        assert stage.run(Context(s, t, 1.0, drop, None, stalls), resting)[1] == expected, t
+    sinking = {**resting, "bend_rate": math.radians(10.0)}
+    assert stage.run(Context(s, 2 * s.tolerances["stall_time"], 1.0, drop, None, {}), sinking)[1] == Stay()
+
+
+@pytest.mark.parametrize("rise_deg,stops", [(90.0, True), (15.0, False)], ids=["wall", "ramp"])
+def test_a_far_wall_rises_steeply_from_the_lower_level_a_ramp_does_not(rise_deg, stops):
+    # 0.9 m past a 0.3 m drop: a wall makes a trench too narrow to climb out of (the emergency
+    # stop before the edge); a 15 deg ramp up is terrain the vehicle drives (6870804b73a0)
+    s, drop = settings(), DropObstacle(edge_x=1.0, depth=0.3)
+    foot = drop.edge_x + 0.9
+    run = 0.3 / math.tan(math.radians(rise_deg))
+    profile = [(-10.0, 0.0), (drop.edge_x, 0.0), (drop.edge_x, -0.3), (foot, -0.3), (foot + run, 0.0), (20.0, 0.0)]
+    memory, nexts = descent.Approach(), []
+    for i in range(400):   # the middle axle closes on the edge, 1 mm a period
+        x = drop.edge_x - s.descent["edge_gap"] - 0.4 + 0.001 * i
+        nexts.append(run_stage(STEP_DESCENT, "to_edge", drop, sensors_of(profile, ext_rear=EXT_MAX, x=x),
+                               memory=memory, middle_x=x)[1])
+    assert (Switch(EMERGENCY_STOP) in nexts) == stops
+    assert (drop.far_x is not None) == stops
+
+
 def test_ditch_ends_after_rangefinder_3_saw_the_gap_and_then_ground():
     ditch = DitchObstacle(edge_x=1.0, far_x=1.5, front_extension=0.2)
     gap = Gap()

@@ -31,10 +31,12 @@ def watched(seen: bool, watch: Watch, settings: Settings) -> bool:
 @dataclass
 class Approach:
     """What the stages before the edge watch for: a ditch, and a far wall rising from the lower level
-    (floor: the lowest height rangefinder 1 has seen beyond the edge)."""
+    (floor: the lowest height rangefinder 1 has seen beyond the edge; foot: its last hit point
+    (x, height) on the lower level, where a wall would rise from)."""
     ditch: Watch = field(default_factory=Watch)
     wall: Watch = field(default_factory=Watch)
     floor: float = math.inf
+    foot: tuple[float, float] | None = None
 
 
 def narrowest_trench(settings: Settings, drop: DropObstacle) -> float:
@@ -68,14 +70,22 @@ def trench_watch(c: Context, sensors: Sensors) -> Switch | None:
     The lower level is the drop's depth, or the floor rangefinder 1 has seen if that is higher:
     the depth comes from one sample of rangefinder 2 as the descent began, and a trench's floor
     read 2 cm above it once (dense course 352808bfce6a: 0.20 m measured, 0.18 m seen beyond the
-    edge, taken for a wall 0.2 m past the edge: an emergency stop before a 1.47 m trench)."""
+    edge, taken for a wall 0.2 m past the edge: an emergency stop before a 1.47 m trench).
+    A wall rises from the lower level more steeply than a ramp the vehicle drives (ramp_max) from
+    the last hit point on that level: its hit points climb it where they stand. A ramp up beyond
+    the drop rose 2 cm in 0.3 m and was taken for a wall 0.9 m past the edge (6870804b73a0)."""
     o, th, m = c.obstacle, c.settings.thresholds, c.memory
     e1 = c.world_estimate(sensors, 1)
-    beyond = e1.hit and c.middle_x + e1.x > o.edge_x + c.v.wheel_radius
+    hit_x = c.middle_x + e1.x
+    beyond = e1.hit and hit_x > o.edge_x + c.v.wheel_radius
     if beyond:
         m.floor = min(m.floor, e1.H)
     lower = max(-o.depth, m.floor)
-    if o.far_x is None and watched(beyond and e1.H > lower + th["trench_wall"], m.wall, c.settings):
+    risen = beyond and e1.H > lower + th["trench_wall"]
+    if beyond and not risen:
+        m.foot = (hit_x, e1.H)
+    steep = m.foot is not None and e1.H - m.foot[1] > math.tan(th["ramp_max"]) * (hit_x - m.foot[0])
+    if o.far_x is None and watched(risen and steep, m.wall, c.settings):
         o.far_x = c.middle_x + e1.x
     if o.far_x is not None and widest_ditch(c.settings) < o.far_x - o.edge_x < narrowest_trench(c.settings, o):
         return EMERGENCY   # (a narrower one is a ditch: approach_watch's test takes it as its beam climbs the wall)
@@ -98,13 +108,17 @@ def descent_counterweight(c: Context, sensors: Sensors):
 
 def to_edge(c: Context, sensors: Sensors):
     """Pos 6: to the edge with the front module held rigid and level; the middle wheels
-    (passive) measure the travel."""
+    (passive) measure the travel. On a slope (the middle module pitched beyond the level
+    tolerance) the middle wheels drive too, as in nominal: the rear pair alone, carrying little
+    under the counterweight, let the vehicle roll 1.1 m back down a 5 deg ramp into the stage
+    timeout (09b84e1b054a). Driven, they still measure the travel."""
     switch = approach_watch(c, sensors)
     if switch is not None:
         return None, switch
-    s = c.settings
-    task = Task(wheels={"rear": s.speeds["creep"]}, bend=0.0, bend_rate=s.speeds["lower_rate"],
-                ext_rear=c.v.extension_max)
+    s, creep = c.settings, c.settings.speeds["creep"]
+    sloped = abs(sensors["incl_rear_pitch"]) > s.tolerances["level"]
+    task = Task(wheels={"middle": creep, "rear": creep} if sloped else {"rear": creep}, bend=0.0,
+                bend_rate=s.speeds["lower_rate"], ext_rear=c.v.extension_max)
     return task, ended(c.middle_x >= c.obstacle.edge_x - s.descent["edge_gap"])
 
 
