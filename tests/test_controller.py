@@ -352,6 +352,18 @@ def test_descent_hands_over_to_the_climb_when_the_front_meets_a_wall_before_the_
     assert switch.mode == STEP_CLIMB and switch.obstacle.wall_x - 0.6 == pytest.approx(0.95, abs=0.01)
 
 
+def test_while_the_front_is_lowered_the_wheels_drive_the_middle_axle_back_to_where_it_stopped():
+    # braked, the soft wheel regulator let the middle axle creep 0.17 m on and over the edge with the
+    # front still up (dense course ad28b1d1e3a5); past the edge it is not driven back
+    s, drop = settings(), DropObstacle(edge_x=1.0, depth=0.3)
+    stop, slack = drop.edge_x - s.descent["edge_gap"], s.descent["hold_slack"]
+    at_edge = sensors_of(drop_profile(1.0 - stop + 0.6, 0.3), ext_rear=EXT_MAX)
+    for middle_x, speed in ((stop, 0.0), (stop + slack / 2, 0.0), (stop + 2 * slack, -s.speeds["creep"]),
+                            (drop.edge_x + slack, 0.0)):
+        task, _ = run_stage(STEP_DESCENT, "lower_front", drop, at_edge, middle_x=middle_x)
+        assert task.wheels["middle"] == task.wheels["rear"] == pytest.approx(speed), middle_x
+
+
 @pytest.mark.parametrize("pitch_deg,driven", [(0.0, {"rear"}), (5.0, {"middle", "rear"}), (-5.0, {"middle", "rear"})])
 def test_on_a_slope_the_middle_wheels_drive_to_the_edge_too(pitch_deg, driven):
     # on a 5 deg ramp up the rear pair alone, light under the counterweight, let the vehicle roll

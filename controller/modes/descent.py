@@ -146,14 +146,22 @@ def lower_front(c: Context, sensors: Sensors):
     """Pos 6-7: the front module is lowered and extends until its wheels are just above the lower
     surface. The front reaches out over the edge only as far as the retracted front does level:
     extended while still nearly level, it would put the centre of mass over the middle wheels at
-    the edge and tip the vehicle forward onto its nose (the rear counterweight alone holds it)."""
+    the edge and tip the vehicle forward onto its nose (the rear counterweight alone holds it).
+    The middle and rear wheels hold the middle axle where to_edge stopped it: braked, they crept
+    on (the wheel regulator is a soft speed loop: about 1 N m against 0.25 rad/s), 0.1-0.2 m in
+    the dense courses, and the middle wheels went over the edge with the front still up
+    (ad28b1d1e3a5); past the stop by hold_slack, short of the edge, they drive back at the creep
+    speed (past the edge, driving back pulled the fallen middle up again: b3efe1685c5f)."""
     switch = trench_watch(c, sensors)
     if switch is not None:
         return None, switch
-    goal, extension = front_goal(c.settings, c.obstacle), front_extension(c.settings, c.obstacle)
+    s, o = c.settings, c.obstacle
+    goal, extension = front_goal(s, o), front_extension(s, o)
     spacing = c.v.axle_spacing
     reach_level = spacing / max(math.cos(sensors["bend_angle"]), spacing / c.v.spacing_max) - spacing
-    task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=goal, bend_rate=c.settings.speeds["lower_rate"],
+    crept = o.edge_x - s.descent["edge_gap"] + s.descent["hold_slack"] < c.middle_x < o.edge_x
+    hold = -s.speeds["creep"] if crept else BRAKED
+    task = Task(wheels={"middle": hold, "rear": hold}, bend=goal, bend_rate=s.speeds["lower_rate"],
                 ext_front=min(extension, reach_level), ext_rear=c.v.extension_max, front_anchor=False)
     extended = c.extension_settled("front", extension, sensors)
     return task, ended(extended and c.bend_settled(goal, sensors))
