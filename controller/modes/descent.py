@@ -30,9 +30,13 @@ def watched(seen: bool, watch: Watch, settings: Settings) -> bool:
 
 @dataclass
 class Approach:
-    """What the stages before the edge watch for: a ditch, and a far wall rising from the lower level."""
+    """What the stages before the edge watch for: a ditch, and a far wall rising from the lower level
+    (floor: the lowest height rangefinder 1 has seen beyond the edge; foot: its last hit point
+    (x, height) on the lower level, where a wall would rise from)."""
     ditch: Watch = field(default_factory=Watch)
     wall: Watch = field(default_factory=Watch)
+    floor: float = math.inf
+    foot: tuple[float, float] | None = None
 
 
 def narrowest_trench(settings: Settings, drop: DropObstacle) -> float:
@@ -62,12 +66,26 @@ def trench_watch(c: Context, sensors: Sensors) -> Switch | None:
     edge, they leave it): a far wall rising from the lower level beyond the edge (rangefinder 1
     above it by the trench_wall threshold) is kept, the climb out of the trench starts there
     (rear_down). A trench too wide to bridge and narrower than the descent and the climb need
-    (narrowest_trench) is the emergency stop, before the middle axle goes over the edge."""
-    o, th = c.obstacle, c.settings.thresholds
+    (narrowest_trench) is the emergency stop, before the middle axle goes over the edge.
+    The lower level is the drop's depth, or the floor rangefinder 1 has seen if that is higher:
+    the depth comes from one sample of rangefinder 2 as the descent began, and a trench's floor
+    read 2 cm above it once (dense course 352808bfce6a: 0.20 m measured, 0.18 m seen beyond the
+    edge, taken for a wall 0.2 m past the edge: an emergency stop before a 1.47 m trench).
+    A wall rises from the lower level more steeply than a ramp the vehicle drives (ramp_max) from
+    the last hit point on that level: its hit points climb it where they stand. A ramp up beyond
+    the drop rose 2 cm in 0.3 m and was taken for a wall 0.9 m past the edge (6870804b73a0)."""
+    o, th, m = c.obstacle, c.settings.thresholds, c.memory
     e1 = c.world_estimate(sensors, 1)
-    beyond = c.middle_x + e1.x > o.edge_x + c.v.wheel_radius
-    if o.far_x is None and watched(e1.hit and beyond and e1.H > -o.depth + th["trench_wall"], c.memory.wall,
-                                   c.settings):
+    hit_x = c.middle_x + e1.x
+    beyond = e1.hit and hit_x > o.edge_x + c.v.wheel_radius
+    if beyond:
+        m.floor = min(m.floor, e1.H)
+    lower = max(-o.depth, m.floor)
+    risen = beyond and e1.H > lower + th["trench_wall"]
+    if beyond and not risen:
+        m.foot = (hit_x, e1.H)
+    steep = m.foot is not None and e1.H - m.foot[1] > math.tan(th["ramp_max"]) * (hit_x - m.foot[0])
+    if o.far_x is None and watched(risen and steep, m.wall, c.settings):
         o.far_x = c.middle_x + e1.x
     if o.far_x is not None and widest_ditch(c.settings) < o.far_x - o.edge_x < narrowest_trench(c.settings, o):
         return EMERGENCY   # (a narrower one is a ditch: approach_watch's test takes it as its beam climbs the wall)
@@ -90,13 +108,17 @@ def descent_counterweight(c: Context, sensors: Sensors):
 
 def to_edge(c: Context, sensors: Sensors):
     """Pos 6: to the edge with the front module held rigid and level; the middle wheels
-    (passive) measure the travel."""
+    (passive) measure the travel. On a slope (the middle module pitched beyond the level
+    tolerance) the middle wheels drive too, as in nominal: the rear pair alone, carrying little
+    under the counterweight, let the vehicle roll 1.1 m back down a 5 deg ramp into the stage
+    timeout (09b84e1b054a). Driven, they still measure the travel."""
     switch = approach_watch(c, sensors)
     if switch is not None:
         return None, switch
-    s = c.settings
-    task = Task(wheels={"rear": s.speeds["creep"]}, bend=0.0, bend_rate=s.speeds["lower_rate"],
-                ext_rear=c.v.extension_max)
+    s, creep = c.settings, c.settings.speeds["creep"]
+    sloped = abs(sensors["incl_rear_pitch"]) > s.tolerances["level"]
+    task = Task(wheels={"middle": creep, "rear": creep} if sloped else {"rear": creep}, bend=0.0,
+                bend_rate=s.speeds["lower_rate"], ext_rear=c.v.extension_max)
     return task, ended(c.middle_x >= c.obstacle.edge_x - s.descent["edge_gap"])
 
 
@@ -124,14 +146,22 @@ def lower_front(c: Context, sensors: Sensors):
     """Pos 6-7: the front module is lowered and extends until its wheels are just above the lower
     surface. The front reaches out over the edge only as far as the retracted front does level:
     extended while still nearly level, it would put the centre of mass over the middle wheels at
-    the edge and tip the vehicle forward onto its nose (the rear counterweight alone holds it)."""
+    the edge and tip the vehicle forward onto its nose (the rear counterweight alone holds it).
+    The middle and rear wheels hold the middle axle where to_edge stopped it: braked, they crept
+    on (the wheel regulator is a soft speed loop: about 1 N m against 0.25 rad/s), 0.1-0.2 m in
+    the dense courses, and the middle wheels went over the edge with the front still up
+    (ad28b1d1e3a5); past the stop by hold_slack, short of the edge, they drive back at the creep
+    speed (past the edge, driving back pulled the fallen middle up again: b3efe1685c5f)."""
     switch = trench_watch(c, sensors)
     if switch is not None:
         return None, switch
-    goal, extension = front_goal(c.settings, c.obstacle), front_extension(c.settings, c.obstacle)
+    s, o = c.settings, c.obstacle
+    goal, extension = front_goal(s, o), front_extension(s, o)
     spacing = c.v.axle_spacing
     reach_level = spacing / max(math.cos(sensors["bend_angle"]), spacing / c.v.spacing_max) - spacing
-    task = Task(wheels={"middle": BRAKED, "rear": BRAKED}, bend=goal, bend_rate=c.settings.speeds["lower_rate"],
+    crept = o.edge_x - s.descent["edge_gap"] + s.descent["hold_slack"] < c.middle_x < o.edge_x
+    hold = -s.speeds["creep"] if crept else BRAKED
+    task = Task(wheels={"middle": hold, "rear": hold}, bend=goal, bend_rate=s.speeds["lower_rate"],
                 ext_front=min(extension, reach_level), ext_rear=c.v.extension_max, front_anchor=False)
     extended = c.extension_settled("front", extension, sensors)
     return task, ended(extended and c.bend_settled(goal, sensors))
@@ -167,13 +197,18 @@ def lower_middle(c: Context, sensors: Sensors):
     """Pos 8: the bend regulator's gain drops tenfold and the bend opens, so the middle axle
     sinks smoothly onto the lower surface; the rear wheels hold, front and middle roll. The
     middle's weight is fed forward on the bend (hanging_middle_load): the soft regulator then
-    only has the motion to make, and the middle sinks at the bend's rate instead of falling."""
+    only has the motion to make, and the middle sinks at the bend's rate instead of falling.
+    The stage ends when the middle wheels are down: the middle module pitched as the drop makes
+    it, or the bend stopped short of that (the stall: the middle rests on ground higher than the
+    drop's foot, a ramp down beyond it, or the whole vehicle already past the edge). Waiting on
+    the pitch alone, a ramp down after the drop left the stage to its timeout."""
     s, o, tol = c.settings, c.obstacle, c.settings.tolerances
     pitch = math.asin(min(1.0, o.depth / c.rear_length(sensors)))
     task = Task(wheels={"rear": BRAKED}, bend=pitch + tol["level"], bend_rate=s.speeds["lower_rate"],
                 bend_gain=s.descent["bend_gain_drop"], bend_torque=hanging_middle_load(c, sensors),
                 ext_front=front_extension(s, o), ext_rear=c.v.extension_max)
-    return task, ended(sensors["incl_rear_pitch"] <= -pitch + tol["level"])
+    down = sensors["incl_rear_pitch"] <= -pitch + tol["level"]
+    return task, ended(down or c.bend_settled(task.bend, sensors))
 
 
 def rear_down(c: Context, sensors: Sensors):
@@ -181,11 +216,14 @@ def rear_down(c: Context, sensors: Sensors):
     sees ground under the rear wheels, level and retracted. The rear module stays extended until
     its wheels are down and the middle module level: retracted while its wheels are still up,
     it would pitch the vehicle nose down towards asin(depth / retracted spacing), 69 deg at
-    0.56 m, instead of the extended frame's 44."""
+    0.56 m, instead of the extended frame's 44. Down means the middle module pitched as the front
+    one (the bend straight within the level tolerance): on level ground that is the middle level,
+    on a ramp beyond the drop the slope's pitch (waiting for a level middle there, the stage ran
+    into its timeout)."""
     s, tol, th = c.settings, c.settings.tolerances, c.settings.thresholds
     creep = s.speeds["creep"]
     ground = abs(c.rear_estimate(sensors).H) <= th["ground"]
-    level = abs(sensors["incl_rear_pitch"]) <= tol["level"]
+    level = abs(sensors["incl_rear_pitch"] - sensors["incl_front_pitch"]) <= tol["level"]
     task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=-sensors["incl_rear_pitch"],
                 bend_rate=s.speeds["lower_rate"], bend_gain=s.descent["bend_gain_drop"],
                 ext_front=front_extension(s, c.obstacle), ext_rear=0.0 if level else c.v.extension_max,
