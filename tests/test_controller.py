@@ -14,7 +14,7 @@ from controller.estimates import estimate
 from controller.modes import STAGES, descent
 from controller.modes.climb import Landing
 from controller.modes.descent import Watch
-from controller.modes.ditch import Gap
+from controller.modes.ditch import RearAcross
 from controller.modes.selection import Selection, drivable_ahead
 from controller.stage import (DITCH_CROSSING, EMERGENCY_STOP, NOMINAL, STEP_CLIMB, STEP_DESCENT, Context,
                               DitchObstacle, DropObstacle, NextStage, Stay, StepObstacle, Switch)
@@ -136,7 +136,7 @@ def far_wall_x(vehicle: StandInVehicle, out) -> float:
     return vehicle.x + vehicle.front_length() + SENSORS["range_1_mount_x"] + out["L_1"]
 
 
-@pytest.mark.parametrize("width", [0.3, 0.5, 0.7])
+@pytest.mark.parametrize("width", [0.3, 0.5, 0.7, 0.9])
 def test_a_ditch_seen_by_both_rangefinders_starts_the_ditch_crossing(width):
     edge = 2.0
     ctrl, vehicle, out, _, _ = until_mode_changes(ditch_profile(edge, width, 0.6))
@@ -352,13 +352,78 @@ def test_descent_hands_over_to_the_climb_when_the_front_meets_a_wall_before_the_
     assert switch.mode == STEP_CLIMB and switch.obstacle.wall_x - 0.6 == pytest.approx(0.95, abs=0.01)
 
 
-def test_ditch_ends_after_rangefinder_3_saw_the_gap_and_then_ground():
+def test_ditch_ends_on_ground_under_the_rear_wheels_after_the_gap_or_with_them_across():
+    # the paper: rangefinder 3 sees the gap and then ground under the rear wheels. On the dense
+    # courses it often never saw the gap (the next obstacle under the vehicle): then the rear axle
+    # (middle_x - 0.6 retracted) past the far wall by rear_past_edge, and ground under it
     ditch = DitchObstacle(edge_x=1.0, far_x=1.5, front_extension=0.2)
-    gap = Gap()
-    assert run_stage(DITCH_CROSSING, "rear_across", ditch, sensors_of(), memory=gap)[1] == Stay()  # gap first
-    over_gap = sensors_of(ditch_profile(-0.5, 0.7, 0.6))
-    assert run_stage(DITCH_CROSSING, "rear_across", ditch, over_gap, memory=gap)[1] == Stay()
-    assert run_stage(DITCH_CROSSING, "rear_across", ditch, sensors_of(), memory=gap)[1] == NextStage()
+    over_gap = sensors_of(ditch_profile(-0.5, 0.7, 0.6))   # rangefinder 3 over a gap: no contact
+    memory = RearAcross()
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, sensors_of(), memory=memory)[1] == Stay()  # gap first
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, over_gap, memory=memory)[1] == Stay()
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, sensors_of(), memory=memory)[1] == NextStage()
+    short = 1.5 + SPACING + settings().ditch["rear_past_edge"] - 0.02
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, sensors_of(), middle_x=short)[1] == Stay()
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, over_gap, middle_x=short + 0.04)[1] == Stay()
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, sensors_of(), middle_x=short + 0.04)[1] == NextStage()
+
+
+def test_ditch_hands_a_step_the_front_met_to_the_climb_once_the_rear_wheels_are_across():
+    ditch, s = DitchObstacle(edge_x=1.0, far_x=1.5, front_extension=0.0), settings()
+    wall = sensors_of(step_profile(1.55, 0.3))   # 0.15 m ahead of the front wheels
+    # the rear wheels still over the ditch: the crossing goes on (the climb would lift the front
+    # wheels off the ground with the rear ones hanging)
+    ahead = RearAcross()
+    assert all(run_stage(DITCH_CROSSING, "rear_across", ditch, wall, memory=ahead, middle_x=2.0)[1] == Stay()
+               for _ in range(5))
+    across = 1.5 + SPACING + s.ditch["rear_past_edge"] + 0.05
+    switch = run_stage(DITCH_CROSSING, "rear_across", ditch, wall, memory=ahead, middle_x=across)[1]
+    assert switch.mode == STEP_CLIMB and switch.obstacle.wall_x - across == pytest.approx(0.95, abs=0.01)
+    # met only now: the crossing ends and the selection confirms it from nominal
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, wall, middle_x=across)[1] == NextStage()
+
+
+def test_the_front_extension_ends_on_the_far_top_though_rangefinder_2_sees_the_next_obstacle():
+    # a 0.5 m ditch with a drop 0.5 m past it: rangefinder 2, 0.45 m ahead of the front wheels,
+    # sees the drop's floor; the front axle has reached front_margin past the far wall
+    s = settings()
+    next_drop = sensors_of(drop_profile(1.5, 0.3))    # front axle at 1.2 m, no extension needed
+    ditch = DitchObstacle(edge_x=0.6, far_x=1.2 - s.ditch["front_margin"])
+    assert run_stage(DITCH_CROSSING, "extend_front", ditch, next_drop, middle_x=0.6)[1] == NextStage()
+    # a ditch too wide for the front axle to reach past it: the stage waits for ground ahead
+    wide = DitchObstacle(edge_x=0.6, far_x=1.5)
+    extended = sensors_of(drop_profile(1.8, 0.3), ext_front=EXT_MAX)
+    assert run_stage(DITCH_CROSSING, "extend_front", wide, extended, middle_x=0.6)[1] == Stay()
+
+
+def test_the_ditch_counterweight_keeps_the_rear_wheels_where_they_stand():
+    # two ditches 1.1 m apart: rolled back by the rear extension, the rear wheels fell into the
+    # first one; the front and middle wheels roll forward instead while the near edge leaves room
+    ctrl, vehicle, out, t, _ = until_mode_changes(ditch_profile(2.0, 0.5, 0.6))
+    assert (out["mode"], out["stage"]) == (DITCH_CROSSING, 0)
+    x_rear, x = vehicle.x_rear, vehicle.x
+    out, t, _ = drive(ctrl, vehicle, 5.0, t0=t, until=lambda o: o["stage"] >= 1)
+    assert (out["mode"], out["stage"]) == (DITCH_CROSSING, 1)
+    assert vehicle.ext["rear"] == pytest.approx(EXT_MAX, abs=0.011)
+    assert vehicle.x_rear == pytest.approx(x_rear, abs=0.03)
+    assert vehicle.x - x == pytest.approx(EXT_MAX, abs=0.03)
+    # too close to the edge for that: every wheel holds
+    task, _ = run_stage(DITCH_CROSSING, "ditch_counterweight", DitchObstacle(edge_x=0.7, far_x=1.2), sensors_of(),
+                        middle_x=0.6)
+    assert all(speed == 0.0 for speed in task.wheels.values())
+
+
+def test_the_middle_across_ends_early_when_the_rear_wheels_leave_the_near_edge_first():
+    # 0.9 m: with the rear extended its wheels leave the near edge 0.1 m before the middle axle
+    # reaches the far wall; driven on to middle_past_edge the frame tipped back
+    s, ditch = settings(), DitchObstacle(edge_x=1.0, far_x=1.9, front_extension=EXT_MAX)
+    extended = sensors_of(ext_front=EXT_MAX, ext_rear=EXT_MAX)
+    on_corner = ditch.far_x + s.ditch["rear_hang_margin"] - 0.01
+    assert run_stage(DITCH_CROSSING, "middle_across", ditch, extended, middle_x=on_corner)[1] == Stay()
+    assert run_stage(DITCH_CROSSING, "middle_across", ditch, extended, middle_x=on_corner + 0.02)[1] == NextStage()
+    narrow = DitchObstacle(edge_x=1.0, far_x=1.5, front_extension=0.0)   # the rear wheels still on the near side
+    middle_x = narrow.far_x + s.ditch["rear_hang_margin"] + 0.01
+    assert run_stage(DITCH_CROSSING, "middle_across", narrow, extended, middle_x=middle_x)[1] == Stay()
 
 
 @pytest.mark.parametrize("depth,extension", [(0.25, 0.0), (0.30, 0.0), (0.50, 0.1708), (0.56, 0.2)])

@@ -79,6 +79,29 @@ def test_a_narrow_ditch_whose_far_wall_hides_its_bottom_is_crossed_at_friction_0
     check(closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.34, "width": 0.2}, friction=0.3), "completed")
 
 
+@pytest.mark.parametrize("friction", [0.3, 0.7])
+def test_a_09_ditch_the_envelope_bridges_is_bridged(friction):
+    # 0.9 m x 0.6 m (docs/envelope.md): bridged only to 0.85 m, it was a trench too narrow to go
+    # down into, an emergency stop. Fully extended at the near edge the frame balances on its
+    # middle wheels, the front wheels short of the far top: the front and rear wheels alone stalled
+    # there at 0.5 and 0.7 (now the middle ones drive too); the rear wheels leave the near edge
+    # before the middle axle is past the far wall: driven on, the frame tipped back at 0.3 and the
+    # rear wheels caught on the near wall as the rear retracted
+    result = closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.6, "width": 0.9}, friction=friction)
+    check(result, "completed")
+    assert result["modes_visited"] == ["nominal", "ditch_crossing"]
+
+
+def test_a_ditch_1_1_m_behind_another_is_crossed():
+    # dense courses: the rear wheels stood just past the first ditch when the second one's
+    # crossing began; rolled back by the counterweight's extension they fell into the first one and
+    # the middle axle never reached the second's edge (stage timeout)
+    result = closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.6, "width": 0.45}, friction=0.6,
+                         more=[{"type": "ditch", "x": OBSTACLE_X + 1.55, "depth": 0.5, "width": 0.65}])
+    check(result, "completed")
+    assert result["modes_visited"] == ["nominal", "ditch_crossing"]
+
+
 def test_a_015_step_is_climbed_at_friction_03_in_jacobi_order_with_20_ms_of_latency():
     # 30 ms in the loop: with the zero-delay gains the wheels in the air oscillated, and the climb
     # went through all its stages without climbing, over and over (issue 10)
@@ -199,6 +222,8 @@ TARGETS = [
     ({"type": "ditch", "depth": 0.6, "width": 0.3}, "completed"),
     ({"type": "ditch", "depth": 0.6, "width": 0.5}, "completed"),
     ({"type": "ditch", "depth": 0.6, "width": 0.7}, "completed"),
+    ({"type": "ditch", "depth": 0.6, "width": 0.8}, "completed"),
+    ({"type": "ditch", "depth": 0.6, "width": 0.9}, "completed"),
     ({"type": "ditch", "depth": 0.3, "width": 1.5}, "completed"),
     ({"type": "descent", "depth": 1.0}, "emergency_stop"),
 ]

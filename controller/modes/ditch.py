@@ -6,7 +6,24 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..drives import Task
-from ..stage import BRAKED, Context, Sensors, Stage, counterweight, ended
+from ..stage import BRAKED, NOMINAL, STEP_CLIMB, Context, Sensors, Stage, Switch, counterweight, ended
+from .selection import classify_here, obstacle_found
+
+
+def ditch_counterweight(c: Context, sensors: Sensors):
+    """The rear module extends fully (the counterweight). Its wheels may stand just past a ditch
+    the vehicle has crossed (two ditches 1.1 m apart: rolled back by the extension, they fell into
+    the first one and the middle axle never reached the second's edge): where the near edge
+    leaves room for it, the rear wheels hold where they stand and the front and middle wheels roll
+    forward by the extension's rate; closer to the edge, every wheel holds (counterweight)."""
+    v, s = c.v, c.settings
+    room = c.obstacle.edge_x - s.ditch["edge_gap"] - c.middle_x
+    if room < v.extension_max - sensors["ext_rear"]:
+        return counterweight(c, sensors)
+    rate = max(sensors["ext_rear_rate"], 0.0)
+    task = Task(wheels={"front": rate, "middle": rate, "rear": rate}, bend=-sensors["incl_rear_pitch"],
+                bend_rate=s.speeds["lift_rate"], ext_rear=v.extension_max)
+    return task, ended(c.extension_settled("rear", v.extension_max, sensors))
 
 
 def to_edge(c: Context, sensors: Sensors):
@@ -29,56 +46,90 @@ def front_reach(c: Context, sensors: Sensors) -> Reach:
 
 def extend_front(c: Context, sensors: Sensors):
     """Pos 9: the front module extends across the ditch, until the front-middle support
-    distance spans it and the rangefinders see ground ahead of the front wheels."""
+    distance spans it and the front wheels stand on the far side: the rangefinders see ground
+    ahead of them, or the front axle has reached front_margin past the far wall rangefinder 1 saw
+    (its wheels on the wall's top, whatever lies beyond: on the dense courses rangefinder 2, 0.4 m
+    ahead of the front wheels, often sees the next obstacle there and the stage never ended)."""
     s, goal = c.settings, c.memory.goal
     task = Task(wheels={"middle": BRAKED, "rear": BRAKED, "front": BRAKED}, bend=0.0,
                 bend_rate=s.speeds["lower_rate"], ext_front=goal, ext_rear=c.v.extension_max, front_anchor=False)
     ground_ahead = abs(c.world_estimate(sensors, 2).H) <= s.thresholds["ground"]
+    across = (c.middle_x + c.front_length(sensors)
+              >= c.obstacle.far_x + s.ditch["front_margin"] - s.tolerances["extension"])
     c.obstacle.front_extension = goal
-    return task, ended(c.extension_settled("front", goal, sensors) and ground_ahead)
+    return task, ended(c.extension_settled("front", goal, sensors) and (ground_ahead or across))
 
 
 def middle_across(c: Context, sensors: Sensors):
-    """Pos 10: the frame drives hold, the rear (and front) wheels drive: the middle module
-    moves across over the ditch, the weight shifting to the front."""
+    """Pos 10: the frame drives hold, the wheels drive: the middle module moves across over the
+    ditch, the weight shifting to the front. The middle wheels drive too: over a ditch as wide as
+    the extended frame (0.85-0.9 m) the frame, fully extended at the near edge, balances on them
+    with the front wheels short of the far top and the rear ones unloaded (the front and rear
+    wheels alone stalled there at friction 0.5 and 0.7). The stage ends with the middle axle
+    middle_past_edge beyond the far wall, or, when the rear wheels leave the near edge first (a
+    ditch wider than the rear wheels' reach: driven on, the frame, balanced on the middle wheels,
+    tipped back 47 deg), as soon as the middle axle is past the far wall by rear_hang_margin."""
     s, o = c.settings, c.obstacle
     creep = s.speeds["creep"]
-    task = Task(wheels={"front": creep, "rear": creep}, bend=0.0, bend_rate=s.speeds["lower_rate"],
+    task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=0.0, bend_rate=s.speeds["lower_rate"],
                 ext_front=o.front_extension, ext_rear=c.v.extension_max)
-    return task, ended(c.middle_x >= o.far_x + s.ditch["middle_past_edge"])
+    rear_off = c.middle_x - c.rear_length(sensors) >= o.edge_x
+    return task, ended(c.middle_x >= o.far_x + s.ditch["middle_past_edge"]
+                       or (rear_off and c.middle_x >= o.far_x + s.ditch["rear_hang_margin"]))
 
 
 def pull_in_rear(c: Context, sensors: Sensors):
     """The rear module retracts (the front stays extended, longer than the rear, so the
-    vehicle cannot tip back when the rear wheels hang)."""
+    vehicle cannot tip back when the rear wheels hang). Until it is in, a frame whose rear wheels
+    hang is balanced on the middle wheels: it retracts at retract_rate."""
+    s = c.settings
     task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED}, bend=0.0,
-                bend_rate=c.settings.speeds["lower_rate"], ext_front=c.obstacle.front_extension, ext_rear=0.0)
+                bend_rate=s.speeds["lower_rate"], ext_front=c.obstacle.front_extension, ext_rear=0.0,
+                extension_rate=s.ditch["retract_rate"])
     return task, ended(c.extension_settled("rear", 0.0, sensors))
 
 
 @dataclass
-class Gap:
-    seen: bool = False               # rangefinder 3 has seen the ditch under the rear wheels
+class RearAcross:
+    """What rear_across keeps: whether rangefinder 3 has seen the gap under the rear wheels, and
+    for how many periods in a row rangefinders 1 and 2 have asked for the same mode ahead."""
+    seen: bool = False
+    mode: int = NOMINAL
+    count: int = 0
 
 
 def rear_across(c: Context, sensors: Sensors):
-    """Pos 11: drive on until rangefinder 3 has seen the gap and then ground under the rear
-    wheels."""
-    s = c.settings
+    """Pos 11: drive on until rangefinder 3 sees ground under the rear wheels (their contact)
+    after it has seen the gap (the paper), or, the gap unseen, once the rear axle is past the far
+    wall by rear_past_edge (odometry): on the dense courses the next obstacle is often under the
+    vehicle by then, rangefinder 3 never saw the gap and the stage never ended. With the rear
+    wheels on the far side, a step that the front meets (classify_here, confirmed) is handed
+    to the climb at once, as the descent's rear_down does (the frame still extended, the climb's
+    counterweight ready). Any other mode waits for nominal's selection: handed the descent here
+    directly, a 0.35 m drop 1.2 m past a 0.5 m ditch timed out lowering the middle (Jacobi, 20 ms)."""
+    s, o = c.settings, c.obstacle
     creep = s.speeds["creep"]
-    H3 = c.rear_estimate(sensors).H
-    if H3 < s.thresholds["depression"]:
-        c.memory.seen = True
+    rear_x = c.middle_x - c.rear_length(sensors)
+    across = rear_x >= o.far_x + s.ditch["rear_past_edge"]
+    H3, m = c.rear_estimate(sensors).H, c.memory
+    m.seen = m.seen or H3 < s.thresholds["depression"]
+    contact = abs(H3) <= s.thresholds["ground"]
+    e1, e2 = c.world_estimate(sensors, 1), c.world_estimate(sensors, 2)
+    mode = classify_here(c, e1, e2)
+    m.count = m.count + 1 if mode == m.mode else 1
+    m.mode = mode
+    if across and contact and mode == STEP_CLIMB and m.count >= s.confirm_samples:
+        return None, Switch(mode, obstacle_found(mode, c.edge_seen_x, c.middle_x, e1, e2))
     task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=0.0,
-                bend_rate=s.speeds["lower_rate"], ext_front=c.obstacle.front_extension, ext_rear=0.0)
-    return task, ended(c.memory.seen and abs(H3) <= s.thresholds["ground"])
+                bend_rate=s.speeds["lower_rate"], ext_front=o.front_extension, ext_rear=0.0)
+    return task, ended(contact and (m.seen or across))
 
 
 STAGES = (
-    Stage(counterweight),
+    Stage(ditch_counterweight),
     Stage(to_edge),
     Stage(extend_front, memory=front_reach),
     Stage(middle_across, odometry="rear"),
     Stage(pull_in_rear),
-    Stage(rear_across, memory=lambda c, s: Gap()),
+    Stage(rear_across, memory=lambda c, s: RearAcross()),
 )

@@ -144,13 +144,11 @@ def classify(settings: Settings, e1: Estimate, e2: Estimate, width: float) -> in
 
 def widest_ditch(settings: Settings) -> float:
     """The widest gap the frame bridges: the front axle fully extended ahead of the middle one at
-    the near edge, and a quarter of a wheel radius of its rim for the width's estimate (a 0.80 m
-    ditch measures 0.801: the near edge is where rangefinder 2 last saw level ground, a sample
-    before it). docs/envelope.md bridges 0.9 m with scripted maneuvers; this controller crossed a
-    0.9 m x 0.6 m ditch at friction 0.3 only (at 0.5 and 0.7 the front wheels stalled on the far
-    corner with the middle wheels hanging: a timeout, an emergency stop past the edge)."""
+    the near edge, and the front wheel's rim carrying it rim_reach beyond (docs/envelope.md bridges
+    0.9 m; a 0.90 m ditch measures 0.901: the near edge is where rangefinder 2 last saw level
+    ground, a sample before it)."""
     v = settings.vehicle
-    return v.spacing_max + v.wheel_radius / 4
+    return v.spacing_max + settings.ditch["rim_reach"]
 
 
 def ditch_width(settings: Settings, edge_seen_x: float | None, middle_x: float, e1: Estimate) -> float:
