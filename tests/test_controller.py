@@ -413,19 +413,6 @@ def test_the_ditch_counterweight_keeps_the_rear_wheels_where_they_stand():
     assert all(speed == 0.0 for speed in task.wheels.values())
 
 
-def test_the_middle_across_ends_early_when_the_rear_wheels_leave_the_near_edge_first():
-    # 0.9 m: with the rear extended its wheels leave the near edge 0.1 m before the middle axle
-    # reaches the far wall; driven on to middle_past_edge the frame tipped back
-    s, ditch = settings(), DitchObstacle(edge_x=1.0, far_x=1.9, front_extension=EXT_MAX)
-    extended = sensors_of(ext_front=EXT_MAX, ext_rear=EXT_MAX)
-    on_corner = ditch.far_x + s.ditch["rear_hang_margin"] - 0.01
-    assert run_stage(DITCH_CROSSING, "middle_across", ditch, extended, middle_x=on_corner)[1] == Stay()
-    assert run_stage(DITCH_CROSSING, "middle_across", ditch, extended, middle_x=on_corner + 0.02)[1] == NextStage()
-    narrow = DitchObstacle(edge_x=1.0, far_x=1.5, front_extension=0.0)   # the rear wheels still on the near side
-    middle_x = narrow.far_x + s.ditch["rear_hang_margin"] + 0.01
-    assert run_stage(DITCH_CROSSING, "middle_across", narrow, extended, middle_x=middle_x)[1] == Stay()
-
-
 @pytest.mark.parametrize("depth,extension", [(0.25, 0.0), (0.30, 0.0), (0.50, 0.1708), (0.56, 0.2)])
 def test_descent_extends_the_front_only_as_far_as_its_nose_needs(depth, extension):
     drop = DropObstacle(edge_x=1.0, depth=depth)

@@ -84,9 +84,9 @@ def test_a_09_ditch_the_envelope_bridges_is_bridged(friction):
     # 0.9 m x 0.6 m (docs/envelope.md): bridged only to 0.85 m, it was a trench too narrow to go
     # down into, an emergency stop. Fully extended at the near edge the frame balances on its
     # middle wheels, the front wheels short of the far top: the front and rear wheels alone stalled
-    # there at 0.5 and 0.7 (now the middle ones drive too); the rear wheels leave the near edge
-    # before the middle axle is past the far wall: driven on, the frame tipped back at 0.3 and the
-    # rear wheels caught on the near wall as the rear retracted
+    # there at 0.5 and 0.7 (now the middle ones drive too); the rear wheels hang before the rear
+    # retracts: retracted at the extension rate, the frame tipped back at 0.3 and the rear wheels
+    # caught on the near wall
     result = closed_loop({"type": "ditch", "x": OBSTACLE_X, "depth": 0.6, "width": 0.9}, friction=friction)
     check(result, "completed")
     assert result["modes_visited"] == ["nominal", "ditch_crossing"]

@@ -65,23 +65,20 @@ def middle_across(c: Context, sensors: Sensors):
     ditch, the weight shifting to the front. The middle wheels drive too: over a ditch as wide as
     the extended frame (0.85-0.9 m) the frame, fully extended at the near edge, balances on them
     with the front wheels short of the far top and the rear ones unloaded (the front and rear
-    wheels alone stalled there at friction 0.5 and 0.7). The stage ends with the middle axle
-    middle_past_edge beyond the far wall, or, when the rear wheels leave the near edge first (a
-    ditch wider than the rear wheels' reach: driven on, the frame, balanced on the middle wheels,
-    tipped back 47 deg), as soon as the middle axle is past the far wall by rear_hang_margin."""
+    wheels alone stalled there at friction 0.5 and 0.7)."""
     s, o = c.settings, c.obstacle
     creep = s.speeds["creep"]
     task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=0.0, bend_rate=s.speeds["lower_rate"],
                 ext_front=o.front_extension, ext_rear=c.v.extension_max)
-    rear_off = c.middle_x - c.rear_length(sensors) >= o.edge_x
-    return task, ended(c.middle_x >= o.far_x + s.ditch["middle_past_edge"]
-                       or (rear_off and c.middle_x >= o.far_x + s.ditch["rear_hang_margin"]))
+    return task, ended(c.middle_x >= o.far_x + s.ditch["middle_past_edge"])
 
 
 def pull_in_rear(c: Context, sensors: Sensors):
     """The rear module retracts (the front stays extended, longer than the rear, so the
     vehicle cannot tip back when the rear wheels hang). Until it is in, a frame whose rear wheels
-    hang is balanced on the middle wheels: it retracts at retract_rate."""
+    hang (a ditch wider than 0.7 m) is balanced on the middle wheels: it retracts at retract_rate
+    (at the extension rate, 0.84 m and 0.9 m ditches at friction 0.3 tipped back, the rear wheels
+    caught on the near wall and dragged the middle wheels back onto the far corner; on main too)."""
     s = c.settings
     task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED}, bend=0.0,
                 bend_rate=s.speeds["lower_rate"], ext_front=c.obstacle.front_extension, ext_rear=0.0,
