@@ -12,7 +12,7 @@ import pytest
 from controller import Controller, load_settings
 from controller.estimates import estimate
 from controller.modes import STAGES, descent
-from controller.modes.climb import Landing
+from controller.modes.climb import Landing, RearUp
 from controller.modes.descent import Watch
 from controller.modes.ditch import RearAcross
 from controller.modes.selection import Selection, drivable_ahead
@@ -342,6 +342,28 @@ def test_a_top_seen_below_the_wheels_is_no_step_and_the_selection_decides_again(
     assert next_ == Switch(EMERGENCY_STOP)
     _, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=1.1), sensors_of(step_profile(1.1, 0.25)))
     assert next_ == Stay()
+
+
+@pytest.mark.parametrize("profile,edge_x,holds", [(ditch_profile(1.55, 0.6, 0.55), 1.55, True),
+                                                  (drop_profile(1.55, 0.3), 1.55, False),
+                                                  (ditch_profile(1.9, 0.6, 0.55), 1.9, False)],
+                         ids=["ditch at the rims", "drop at the rims", "rims short of the ditch"])
+def test_pulling_up_the_rear_the_wheels_hold_at_the_edge_of_a_ditch(profile, edge_x, holds):
+    # the front extended reaches 0.8 m ahead of the middle axle (the front rims at 1.6 m here):
+    # rolled on over a 0.55 m ditch's near edge while the rear came up, the front wheels fell in and
+    # the vehicle tipped in nose first (dense courses, seeds 1674174966 and 1058719966); down a
+    # drop they roll on (held there, four dense courses that complete ended in a stage timeout)
+    s, step = settings(), StepObstacle(wall_x=0.0, height=0.25, lift=0.5)
+    ahead = sensors_of(profile, ext_front=EXT_MAX, ext_rear=EXT_MAX)
+    memory = RearUp()
+    stage = stage_of(STEP_CLIMB, "pull_up_rear")
+    task, _ = stage.run(Context(s, 0.0, 0.6, step, memory, {}, edge_x), ahead)
+    creep = s.climb["creep"]
+    assert set(task.wheels.values()) == {0.0 if holds else creep}
+    # held once at the edge, the wheels stay held though the beams then see level ground
+    task, _ = stage.run(Context(s, 0.01, 0.6, step, memory, {}, edge_x),
+                        sensors_of(ext_front=EXT_MAX, ext_rear=EXT_MAX))
+    assert set(task.wheels.values()) == {0.0 if holds else creep}
 
 
 def test_the_climb_ends_with_the_rear_up_though_the_middle_wheels_are_down_in_what_follows():

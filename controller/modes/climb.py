@@ -13,8 +13,9 @@ import math
 from dataclasses import dataclass
 
 from ..drives import Task
-from ..stage import (BRAKED, EMERGENCY, NEXT_STAGE, NOMINAL, STAY, Context, Sensors, Stage, Switch, counterweight,
-                     ended)
+from ..stage import (BRAKED, DITCH_CROSSING, EMERGENCY, NEXT_STAGE, NOMINAL, STAY, Context, Sensors, Stage, Switch,
+                     counterweight, ended)
+from .selection import classify_here
 
 
 @dataclass
@@ -126,6 +127,11 @@ def middle_over_edge(c: Context, sensors: Sensors):
     return task, ended(c.middle_x >= o.wall_x + cl["middle_past_edge"])
 
 
+@dataclass
+class RearUp:
+    at_edge: bool = False            # the front wheels have reached the edge of a depression ahead
+
+
 def pull_up_rear(c: Context, sensors: Sensors):
     """Pos 5: the rear module retracts while the bend turns the front slightly up: with the
     front wheels on the top, its reaction lifts the rear module, whose wheels clear the edge
@@ -151,7 +157,20 @@ def pull_up_rear(c: Context, sensors: Sensors):
     middle_level = sensors["incl_rear_pitch"] <= level
     rear_over_top = middle_level and H3 >= -2 * th["ground"]
     bend = None if rear_over_top else cl["rear_lift_pitch"] - max(sensors["incl_rear_pitch"], 0.0)
-    task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=bend,
+    # The front extended reaches 0.8 m ahead of the middle axle: where a ditch deeper than a wheel
+    # radius follows the step (Fig. 3's test: a depression with its far wall in reach), its wheels
+    # must not roll over the near edge while the rear is still coming up (dense courses: they did,
+    # the crossing began with them falling into a 0.55 m ditch, and the vehicle tipped in nose
+    # first). From the edge on the wheels hold; the rear module still retracts. Onto a drop, a
+    # ramp down or a shallow trench's floor they roll on (held there, dense courses that complete
+    # ended in the stage's timeout).
+    front_rim = c.middle_x + c.front_length(sensors) * math.cos(sensors["incl_front_pitch"]) + c.v.wheel_radius
+    e1, e2 = c.world_estimate(sensors, 1), c.world_estimate(sensors, 2)
+    if (c.edge_seen_x is not None and front_rim >= c.edge_seen_x and e2.H < -c.v.wheel_radius
+            and classify_here(c, e1, e2) == DITCH_CROSSING):
+        c.memory.at_edge = True
+    wheel = BRAKED if c.memory.at_edge else creep
+    task = Task(wheels={"front": wheel, "middle": wheel, "rear": wheel}, bend=bend,
                 bend_rate=cl["land_rate"], ext_front=c.v.extension_max, ext_rear=0.0, front_anchor=False,
                 extension_rate=cl["extension_rate"], rear_carried=True)
     # Nor is the rear beam's ground: with the rear wheels on the corner the beam meets the wall a
@@ -170,5 +189,5 @@ STAGES = (
     Stage(land_front, odometry="rear", memory=lambda c, s: Landing(start_pitch=s["incl_rear_pitch"])),
     Stage(middle_over_edge, odometry="rear",
           memory=lambda c, s: OverEdge(start_pitch=min(s["incl_rear_pitch"], 0.0))),
-    Stage(pull_up_rear),
+    Stage(pull_up_rear, memory=lambda c, s: RearUp()),
 )
