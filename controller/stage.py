@@ -7,6 +7,7 @@ period's task, as the safe state must); the end of a stage takes effect at the n
 period's task is the ending stage's). After an obstacle mode's last stage comes nominal."""
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Union
@@ -101,6 +102,10 @@ class Context:
     def rear_length(self, sensors: Sensors) -> float:
         return self.v.axle_spacing + sensors["ext_rear"]
 
+    def front_axle_x(self, sensors: Sensors) -> float:
+        """The front axle's x by the odometry: the middle axle's and the front module's reach."""
+        return self.middle_x + self.front_length(sensors) * math.cos(sensors["incl_front_pitch"])
+
     # a drive's goal reached
     def settled(self, name: str, error: float, rate: float, tolerance: float) -> bool:
         """A drive has reached its goal, or has stopped short of it (a hard stop or the terrain)
@@ -155,5 +160,26 @@ def counterweight(c: Context, sensors: Sensors) -> tuple[Task, Next]:
     return task, NEXT_STAGE if c.extension_settled("rear", v.extension_max, sensors) else STAY
 
 
+def counterweight_rolling_forward(c: Context, sensors: Sensors, speed: float = 0.0) -> tuple[Task, Next]:
+    """The counterweight with the rear wheels held where they stand (they may stand just past a
+    gap the vehicle has crossed): the front and middle wheels roll forward by the extension's
+    rate, plus `speed`."""
+    v, rate = c.v, max(sensors["ext_rear_rate"], 0.0) + speed
+    task = Task(wheels={"front": rate, "middle": rate, "rear": rate}, bend=-sensors["incl_rear_pitch"],
+                bend_rate=c.settings.speeds["lift_rate"], ext_rear=v.extension_max)
+    return task, ended(c.extension_settled("rear", v.extension_max, sensors))
+
+
 def ended(done: bool) -> Next:
     return NEXT_STAGE if done else STAY
+
+
+@dataclass
+class Watch:
+    """Periods in a row a stage has seen what would make it hand over to another mode."""
+    count: int = 0
+
+
+def watched(seen: bool, watch: Watch, settings: Settings) -> bool:
+    watch.count = watch.count + 1 if seen else 0
+    return watch.count >= settings.confirm_samples

@@ -182,7 +182,7 @@ class Plant:
         self._coarse_factor = solver["coarse_step_factor"]
         self._coarse_step = self._coarse_factor * self._step
         self.coarse_exchange_steps = 0  # exchange steps integrated at the coarse step
-        self.edge_exchange_steps = 0  # and at half of it (see STOP_MARGIN)
+        self.edge_exchange_steps = 0  # and at half of it (see the note above HOLD_ENTER_SPEED)
         self._edge_factor = self._coarse_factor // 2 if self._coarse_factor >= 4 else 1
         # (link, lower and upper limit, margin) of each joint stop
         self._stops = [(link, lower, upper, STOP_MARGIN["angular" if link == m.BEND else "linear"])
@@ -377,6 +377,7 @@ class Plant:
             if math.sqrt(sum(v * v for v in tangential)) > slip_limit:
                 return False
         return self._joints_clear_of_stops(q, q_t, dt)
+
     def _update_holding(self, wheel_velocities: list, q_t: list) -> None:
         """Whether the vehicle stands still (HOLD_ENTER_SPEED): every wheel centre and rim slow."""
         fastest = max(max(math.hypot(*velocity) for velocity in wheel_velocities),

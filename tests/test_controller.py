@@ -13,11 +13,10 @@ from controller import Controller, load_settings
 from controller.estimates import estimate
 from controller.modes import STAGES, descent
 from controller.modes.climb import Landing, RearUp
-from controller.modes.descent import Watch
 from controller.modes.ditch import RearAcross
 from controller.modes.selection import Selection, drivable_ahead
 from controller.stage import (DITCH_CROSSING, EMERGENCY_STOP, NOMINAL, STEP_CLIMB, STEP_DESCENT, Context,
-                              DitchObstacle, DropObstacle, NextStage, Stay, StepObstacle, Switch)
+                              DitchObstacle, DropObstacle, NextStage, Stay, StepObstacle, Switch, Watch)
 from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES
 from standin import FLAT, PARAMS, PERIOD, StandInVehicle, ditch_profile, drive, drop_profile, step_profile
 

@@ -164,7 +164,7 @@ def pull_up_rear(c: Context, sensors: Sensors):
     # first). From the edge on the wheels hold; the rear module still retracts. Onto a drop, a
     # ramp down or a shallow trench's floor they roll on (held there, dense courses that complete
     # ended in the stage's timeout).
-    front_rim = c.middle_x + c.front_length(sensors) * math.cos(sensors["incl_front_pitch"]) + c.v.wheel_radius
+    front_rim = c.front_axle_x(sensors) + c.v.wheel_radius
     e1, e2 = c.world_estimate(sensors, 1), c.world_estimate(sensors, 2)
     if (c.edge_seen_x is not None and front_rim >= c.edge_seen_x and e2.H < -c.v.wheel_radius
             and classify_here(c, e1, e2) == DITCH_CROSSING):

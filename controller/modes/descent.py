@@ -13,19 +13,8 @@ from dataclasses import dataclass, field
 from ..drives import Task
 from ..settings import Settings
 from ..stage import (BRAKED, DITCH_CROSSING, EMERGENCY, STEP_CLIMB, Context, DitchObstacle, DropObstacle, Sensors, Stage,
-                     StepObstacle, Switch, counterweight, ended)
+                     StepObstacle, Switch, Watch, counterweight_rolling_forward, ended, watched)
 from .selection import classify_here, widest_ditch
-
-
-@dataclass
-class Watch:
-    """Periods in a row a stage has seen what would make it hand over to another mode."""
-    count: int = 0
-
-
-def watched(seen: bool, watch: Watch, settings: Settings) -> bool:
-    watch.count = watch.count + 1 if seen else 0
-    return watch.count >= settings.confirm_samples
 
 
 @dataclass
@@ -100,10 +89,7 @@ def descent_counterweight(c: Context, sensors: Sensors):
     switch = approach_watch(c, sensors)
     if switch is not None:
         return None, switch
-    v, rate = c.v, max(sensors["ext_rear_rate"], 0.0) + c.settings.speeds["creep"]
-    task = Task(wheels={"front": rate, "middle": rate, "rear": rate}, bend=-sensors["incl_rear_pitch"],
-                bend_rate=c.settings.speeds["lift_rate"], ext_rear=v.extension_max)
-    return task, ended(c.extension_settled("rear", v.extension_max, sensors))
+    return counterweight_rolling_forward(c, sensors, c.settings.speeds["creep"])
 
 
 def to_edge(c: Context, sensors: Sensors):
@@ -235,8 +221,7 @@ def rear_down(c: Context, sensors: Sensors):
     # wall is the one rangefinder 1 saw before the edge, once the front wheels reach it (close
     # to it, rangefinder 2's emitter can end inside the wall and see nothing), or a rise that
     # rangefinder 2 sees ahead of the front wheels (in the world's vertical).
-    front_x = c.middle_x + c.front_length(sensors) * math.cos(sensors["incl_front_pitch"])
-    if o.far_x is not None and front_x >= o.far_x - c.v.wheel_radius - th["ground"]:
+    if o.far_x is not None and c.front_axle_x(sensors) >= o.far_x - c.v.wheel_radius - th["ground"]:
         return None, Switch(STEP_CLIMB, StepObstacle(wall_x=o.far_x))
     if watched(e2.hit and e2.H > th["step"], c.memory, s):
         return None, Switch(STEP_CLIMB, StepObstacle(wall_x=c.middle_x + e2.x))

@@ -3,10 +3,11 @@
   4 rear retracted, 5 rear across (pos 11)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ..drives import Task
-from ..stage import BRAKED, NOMINAL, STEP_CLIMB, Context, Sensors, Stage, Switch, counterweight, ended
+from ..stage import (BRAKED, STEP_CLIMB, Context, Sensors, Stage, Switch, Watch, counterweight,
+                     counterweight_rolling_forward, ended, watched)
 from .selection import classify_here, obstacle_found
 
 
@@ -20,10 +21,7 @@ def ditch_counterweight(c: Context, sensors: Sensors):
     room = c.obstacle.edge_x - s.ditch["edge_gap"] - c.middle_x
     if room < v.extension_max - sensors["ext_rear"]:
         return counterweight(c, sensors)
-    rate = max(sensors["ext_rear_rate"], 0.0)
-    task = Task(wheels={"front": rate, "middle": rate, "rear": rate}, bend=-sensors["incl_rear_pitch"],
-                bend_rate=s.speeds["lift_rate"], ext_rear=v.extension_max)
-    return task, ended(c.extension_settled("rear", v.extension_max, sensors))
+    return counterweight_rolling_forward(c, sensors)
 
 
 def to_edge(c: Context, sensors: Sensors):
@@ -89,10 +87,9 @@ def pull_in_rear(c: Context, sensors: Sensors):
 @dataclass
 class RearAcross:
     """What rear_across keeps: whether rangefinder 3 has seen the gap under the rear wheels, and
-    for how many periods in a row rangefinders 1 and 2 have asked for the same mode ahead."""
+    for how many periods in a row rangefinders 1 and 2 have asked for a climb ahead."""
     seen: bool = False
-    mode: int = NOMINAL
-    count: int = 0
+    climb: Watch = field(default_factory=Watch)
 
 
 def rear_across(c: Context, sensors: Sensors):
@@ -112,11 +109,8 @@ def rear_across(c: Context, sensors: Sensors):
     m.seen = m.seen or H3 < s.thresholds["depression"]
     contact = abs(H3) <= s.thresholds["ground"]
     e1, e2 = c.world_estimate(sensors, 1), c.world_estimate(sensors, 2)
-    mode = classify_here(c, e1, e2)
-    m.count = m.count + 1 if mode == m.mode else 1
-    m.mode = mode
-    if across and contact and mode == STEP_CLIMB and m.count >= s.confirm_samples:
-        return None, Switch(mode, obstacle_found(mode, c.edge_seen_x, c.middle_x, e1, e2))
+    if watched(classify_here(c, e1, e2) == STEP_CLIMB, m.climb, s) and across and contact:
+        return None, Switch(STEP_CLIMB, obstacle_found(STEP_CLIMB, c.edge_seen_x, c.middle_x, e1, e2))
     task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=0.0,
                 bend_rate=s.speeds["lower_rate"], ext_front=o.front_extension, ext_rear=0.0)
     return task, ended(contact and (m.seen or across))

@@ -43,10 +43,10 @@ def track_terrain(settings: Settings, selection: Selection, middle_x: float, sen
         selection.height += (middle_x - selection.travelled) * math.sin(sensors["incl_rear_pitch"])
     selection.travelled = middle_x
     terrain, spacing = selection.terrain, settings.thresholds["terrain_spacing"]
-    front_x = middle_x + (settings.vehicle.axle_spacing + sensors["ext_front"]) * math.cos(sensors["incl_front_pitch"])
+    reach = settings.vehicle.axle_spacing + sensors["ext_front"]
+    front_x = middle_x + reach * math.cos(sensors["incl_front_pitch"])
     while terrain and terrain[0][0] < front_x:
         terrain.pop(0)
-    reach = settings.vehicle.axle_spacing + sensors["ext_front"]
     selection.hit_from_front = None if not e2.hit else (
         e2.x - reach * math.cos(sensors["incl_front_pitch"]), e2.H - reach * math.sin(sensors["incl_front_pitch"]))
     if not e2.hit:
