@@ -167,6 +167,9 @@ def test_overrides_apply_and_unknown_keys_name_source_and_key():
     with pytest.raises(ConfigError) as error:
         load_settings(PARAMS, 0.3, overrides={"pid": {"wheel": {"ki": -1.0}}}, overrides_source="s")
     assert error.value.key == "pid.wheel.ki"
+    with pytest.raises(ConfigError) as error:
+        load_settings(PARAMS, 0.3, overrides={"emergency": {"min_deceleration_fraction": 1.5}}, overrides_source="s")
+    assert error.value.key == "emergency.min_deceleration_fraction"
 
 
 def test_broken_settings_files(tmp_path):

@@ -9,7 +9,6 @@ from ..drives import Task, wheel_group_speed
 from ..stage import BRAKED, STAY, Context, Sensors, Stage, ended
 
 HELD = {"front": BRAKED, "middle": BRAKED, "rear": BRAKED}
-MIN_DECELERATION_FRACTION = 0.25   # of the stop deceleration, on slopes steeper than the friction holds
 
 
 @dataclass
@@ -30,7 +29,8 @@ def stop_deceleration(c: Context, sensors: Sensors) -> float:
     rear module's pitch (its wheels are on the ground in every stage that can end in a stop).
     Braking harder on a 10 deg ramp at friction 0.3 slipped the wheels, which then lost hold."""
     a0, slope = c.settings.speeds["stop_deceleration"], abs(sensors["incl_rear_pitch"])
-    return max(a0 * math.cos(slope) - c.v.gravity * math.sin(slope), a0 * MIN_DECELERATION_FRACTION)
+    least = a0 * c.settings.emergency["min_deceleration_fraction"]   # on slopes steeper than the friction holds
+    return max(a0 * math.cos(slope) - c.v.gravity * math.sin(slope), least)
 
 
 def halt(c: Context, sensors: Sensors):
