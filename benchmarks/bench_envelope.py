@@ -144,7 +144,8 @@ def run_part(sweep, out: Path, workers: int, vehicle: dict, report_only: bool) -
     if report_only:  # the runs complete in `out` so far (their batch.json), none started
         saved = [(run, out / run.run_id / RECORD_FILE) for run in runs]
         done = [(run, json.loads(path.read_text())) for run, path in saved if path.is_file()]
-        print(f"{sweep.name}: {len(done)} of {len(runs)} runs complete in {out}", file=sys.stderr)
+        print(f"{sweep.name}: {len(done)} of {len(runs)} runs complete in {out} (a run's id includes the code's"
+              " version: runs of other code are not counted)", file=sys.stderr)
         return [judge(run, record, out, vehicle) for run, record in done]
     print(f"{sweep.name}: {len(runs)} runs into {out}", file=sys.stderr, flush=True)
     records = run_batch(sweep, out_dir=out, workers=workers)
@@ -199,6 +200,8 @@ def print_totals(results: list[Result]) -> None:
         by_column[key] += r.verdict == "as expected"
     for key in sorted(totals):
         print(f"  {key[0]:<12} latency {key[1] * 1000:4.0f} ms: {by_column[key]:3d} of {totals[key]:3d} as expected")
+    if not results:  # --report-only before any run of this code has finished
+        return
     worst = min(results, key=lambda r: r.tipping_margin)
     print(f"largest |pitch| {math.degrees(max(abs(r.max_pitch) for r in results)):.1f} deg; smallest margin to the "
           f"static tipping angle less {math.degrees(TIPPING_MARGIN):.0f} deg: {math.degrees(worst.tipping_margin):.1f} deg "
