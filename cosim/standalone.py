@@ -61,6 +61,10 @@ def simulate_standalone(scenario: Scenario, controller, step_size: float,
 
 
 def _check_finite(t: float, row: Mapping[str, float]) -> None:
+    # the sum of finite numbers is finite unless it overflows: one test per row, the names only
+    # when it fails
+    if math.isfinite(sum(row.values())):
+        return
     bad = [name for name, value in row.items() if not math.isfinite(value)]
     if bad:
         raise SignalFault(f"at t = {t:.2f} s: not a finite number: {', '.join(bad)}")

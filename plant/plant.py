@@ -30,6 +30,9 @@ BODY_CONTACT_MARGIN = 0.03
 # which is above any gate distance up to body speeds of 3.5 m/s at 10 ms exchange steps.
 BODY_CLEARANCE_WINDOW = 0.2
 BODY_CLEARANCE_BOUND = 0.1
+# A bound this much [m] above the gate's distance rules out contact even against the rounding
+# of the exact clearance.
+CLEARANCE_ROUNDING = 1e-9
 # The coarse integrator step ([solver].coarse_step_factor) is taken only where a 2.5 ms step
 # buys no accuracy (tests/test_plant.py): no wheel nearer than this [m], plus twice its travel in
 # a coarse step, to a terrain edge or corner, or to the ground without touching it;
@@ -274,7 +277,14 @@ class Plant:
         measured). When that changes, the system is assembled again and the implicit solver
         restarts from the current state, as after a rescue."""
         reach = BODY_CONTACT_MARGIN + 2 * self._body_speed * dt
-        near = tuple(clearance < reach for clearance in self._body_clearances)
+        near = []
+        for bound, count, centres in self._body_clearances:
+            if centres is None or bound > reach + CLEARANCE_ROUNDING:  # the bound decides for every sphere
+                near += [bound < reach] * count
+            else:
+                radius = self._model.body_radius
+                near += [self._profile.distance([centre]) - radius < reach for centre in centres]
+        near = tuple(near)
         if near == self._body_contact_spheres:
             return
         state = self._mbs.systemData.GetSystemState()
@@ -289,10 +299,13 @@ class Plant:
 
     def _body_clearances_and_speed(self, axles: list, rotations: list, axles_ahead: list, rotations_ahead: list,
                                    eps: float) -> tuple[list, float]:
-        """Each body sphere's clearance (its distance to the terrain less its radius; a lower
-        bound for all of a module's spheres where that is at least BODY_CLEARANCE_BOUND), module
-        by module, and the speed of the fastest body sphere, from the frames now and eps along
-        the velocity."""
+        """Per module, a lower bound of its body spheres' clearances (their distance to the
+        terrain less their radius), their number, and their centres (x, z) where the bound is
+        under BODY_CLEARANCE_BOUND (None above it: the bound is taken for each); and the speed
+        of the fastest body sphere, from the frames now and eps along the velocity. The gate
+        finds a sphere's exact clearance only where the bound does not already rule out contact
+        (on the standard course 7800 of 11551 exchange steps had 5 to 10 of them found here,
+        at 0.9 us each, and the gate needed none)."""
         spheres, radius = self._body_spheres, self._model.body_radius
         clearances, step_sq = [], 0.0
         for (x, _, z), rotation, (x_ahead, _, z_ahead), rotation_ahead in zip(axles, rotations, axles_ahead,
@@ -304,11 +317,9 @@ class Plant:
             lowest = z - reach_z - self._profile.max_height(x - reach_x - BODY_CLEARANCE_WINDOW,
                                                              x + reach_x + BODY_CLEARANCE_WINDOW)
             bound = min(BODY_CLEARANCE_WINDOW, lowest) - radius
-            if bound >= BODY_CLEARANCE_BOUND:
-                clearances += [bound] * len(spheres)
-            else:
-                clearances += [self._profile.distance([(x + along * axis_x, z + along * axis_z)]) - radius
-                               for along in spheres]
+            centres = None if bound >= BODY_CLEARANCE_BOUND else [(x + along * axis_x, z + along * axis_z)
+                                                                   for along in spheres]
+            clearances.append((bound, len(spheres), centres))
             # a module's point velocities are affine along its axis: an end sphere is its fastest
             for along in (spheres[0], spheres[-1]):
                 step_x = (x_ahead + along * rotation_ahead[0][0]) - (x + along * axis_x)
@@ -330,7 +341,7 @@ class Plant:
                    for along in spheres]
         # nearer than the bound: exact; else the bound (a lower one), as on the profile
         distances = self._surface.distances(centres, radius + BODY_CLEARANCE_BOUND)
-        clearances = [distance - radius for distance in distances]  # per sphere, as the gate takes them
+        clearances = [(distance - radius, 1, None) for distance in distances]  # per sphere, as the gate takes them
         step_sq = 0.0
         for axle, rotation, axle_ahead, rotation_ahead in zip(axles, rotations, axles_ahead, rotations_ahead):
             for along in (spheres[0], spheres[-1]):  # an end sphere is a module's fastest

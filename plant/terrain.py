@@ -39,14 +39,24 @@ class Profile:
         if np.any(delta[:, 0] < 0) or np.any(length_sq == 0):
             raise ValueError("the profile's x must never decrease, and no two consecutive points may coincide")
         self._xs = self.points[:, 0].tolist()  # vertex x, sorted: bisect finds a point's segments
+        self._zs = self.points[:, 1].tolist()
         # per segment: start x, z, extent x, z, squared length, end x (floats: the queries are per point)
         self._segments = [tuple(segment) for segment in
                           np.column_stack([self.points[:-1], delta, length_sq, self.points[1:, 0]]).tolist()]
 
     def height_at(self, x: float) -> float:
-        """Ground height at x (the upper level where a wall stands exactly at x)."""
-        xs, zs = self.points[:, 0], self.points[:, 1]
-        return float(np.interp(x, xs, zs))
+        """Ground height at x (the upper level where a wall stands exactly at x): numpy's interp
+        (the last of the points at x, constant beyond the ends) on floats, bit for bit, at a
+        fifth of its cost on one value."""
+        xs, zs = self._xs, self._zs
+        if not x < xs[-1]:
+            return zs[-1] if x == x else math.nan
+        if x < xs[0]:
+            return zs[0]
+        j = bisect_right(xs, x) - 1
+        if xs[j] == x:
+            return zs[j]
+        return (zs[j + 1] - zs[j]) / (xs[j + 1] - xs[j]) * (x - xs[j]) + zs[j]
 
     def _first_ending_after(self, x: float) -> int:
         """Index of the first segment that ends at or beyond x (the last segment if none does)."""
@@ -150,7 +160,7 @@ class Profile:
             if start_x <= x <= end_x and extent_x > 0.0:
                 highest = max(highest, start_z + (x - start_x) / extent_x * extent_z)
         for index in range(bisect_left(xs, low), bisect_right(xs, high)):  # and its vertices within
-            highest = max(highest, self.points[index, 1])
+            highest = max(highest, self._zs[index])
         return float(highest)
 
     def smooth_contacts(self, centres: list, reach: float) -> list:
