@@ -23,7 +23,8 @@ class PID:
             self.integral = min(max(self.integral + force / self.gains.ki, -bound), bound)
 
     def step(self, error: float, error_rate: float = 0.0, gain_scale: float = 1.0) -> float:
-        kp, ki, kd = (gain_scale * g for g in (self.gains.kp, self.gains.ki, self.gains.kd))
+        gains = self.gains
+        kp, ki, kd = gain_scale * gains.kp, gain_scale * gains.ki, gain_scale * gains.kd
         unsaturated = kp * error + ki * self.integral + kd * error_rate
         pushing_out = (unsaturated >= self.limit and error > 0) or (unsaturated <= -self.limit and error < 0)
         if ki > 0 and not pushing_out:

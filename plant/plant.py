@@ -221,6 +221,11 @@ class Plant:
         return self._steps_done * self._step
 
     def set_inputs(self, inputs: dict[str, float]) -> None:
+        if inputs.keys() == COMMAND_INDEX.keys():  # every command, as the closed loop gives them: at once
+            values = [float(inputs[name]) for name in COMMAND_NAMES]
+            if math.isfinite(sum(values)):  # else the loop below names the one that is not finite
+                self._commands = [min(max(value, -limit), limit) for value, limit in zip(values, self._drive_limits)]
+                return
         for name, value in inputs.items():
             index = COMMAND_INDEX.get(name)
             if index is None:

@@ -52,3 +52,17 @@ def test_trajectory_rows_reach_the_disk_before_close(tmp_path):
     writer.close()
     np.testing.assert_allclose(on_disk["x"], np.arange(FLUSH_EVERY * 3) * 0.1)
     assert path.read_text().splitlines()[1] == "0.0,0.0,1"
+
+
+def test_trajectory_rows_are_the_text_csv_writes_of_each_value(tmp_path):
+    """A row of floats and ints is formatted in one go: the same text as csv.writer writing
+    repr of each; bools and numpy numbers as before (a bool as 1.0, numpy's int as an int)."""
+    path = tmp_path / "trajectory.csv"
+    values = [0.1, -2.5e-17, 1e16, 123456789.123, 3, float("nan"), float("inf")]
+    columns = [f"c{k}" for k in range(len(values))]
+    with TrajectoryWriter(path, columns) as writer:
+        writer.write(0.01, dict(zip(columns, values)))
+        writer.write(0.02, dict(zip(columns, [True, np.int64(7), np.float64(0.3), 1, 2.0, -0.0, 5])))
+    rows = path.read_bytes().split(b"\r\n")
+    assert rows[1] == b"0.01," + b",".join(repr(v).encode() for v in values)
+    assert rows[2] == b"0.02,1.0,7,0.3,1,2.0,-0.0,5" and rows[3] == b""

@@ -63,6 +63,14 @@ def test_outputs_every_signal_and_rejects_unknown_inputs(flat):
         flat.set_inputs({"wheel_torque_7": 1.0})
     with pytest.raises(ValueError):
         flat.set_inputs({WHEEL_TORQUES[0]: float("nan")})
+    # every command at once (the closed loop's call) is checked as well, and saturated
+    commands = dict.fromkeys(COMMAND_NAMES, 1e300)
+    with pytest.raises(ValueError, match=TORQUE_BEND):
+        flat.set_inputs({**commands, TORQUE_BEND: float("inf")})
+    flat.set_inputs({**commands, FORCE_EXT_REAR: -1e300})
+    limits = flat._drive_limits
+    assert flat._commands == [*limits[:7], -limits[7], limits[8]]
+    flat.set_inputs(dict.fromkeys(COMMAND_NAMES, 0.0))
     view = drawn(flat)
     assert view["axles"].shape == (3, 2) and [m.shape for m in view["modules"]] == [(4, 2)] * 2
     # rear axle above x = 0, axles spaced as the parameters say, front to rear

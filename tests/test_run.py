@@ -137,3 +137,11 @@ def test_a_solver_that_diverges_mid_run_is_a_fault_that_keeps_every_row(tmp_path
     assert on_disk["outcome"] == "fault" and len(rows) >= 2
     assert rows["time"][-1] == pytest.approx(summary["sim_time"])
     assert np.all(np.abs(rows["x"]) < 100)  # the kept rows are the physical ones before the blow-up
+
+
+def test_a_row_with_a_value_that_is_not_finite_names_it():
+    from cosim.standalone import SignalFault, _check_finite
+    _check_finite(0.0, {"a": 1e308, "b": 1e308, "mode": 3})  # a sum that overflows is no fault
+    for bad in (float("nan"), float("inf"), -float("inf")):
+        with pytest.raises(SignalFault, match=r"at t = 1\.50 s: not a finite number: b$"):
+            _check_finite(1.5, {"a": 1.0, "b": bad, "mode": 3})

@@ -148,3 +148,14 @@ def test_max_height_is_the_highest_point_over_the_span(course):
         vertices = points[(points[:, 0] >= low) & (points[:, 0] <= high), 1]
         expected = max([*heights[inside], *vertices], default=-math.inf)
         assert profile.max_height(low, high) == pytest.approx(expected, abs=1e-4)
+
+
+def test_height_at_is_numpys_interp_bit_for_bit(course):
+    points, profile = course
+    rng = np.random.default_rng(5)
+    xs = points[:, 0]
+    # anywhere, exactly at the vertices (walls: two points at one x), a bit either side, beyond the ends
+    queries = np.concatenate([rng.uniform(-6.0, 21.0, 20000), xs, np.nextafter(xs, np.inf), np.nextafter(xs, -np.inf),
+                              [-np.inf, np.inf]])
+    expected = np.interp(queries, xs, points[:, 1])
+    assert [profile.height_at(x) for x in queries.tolist()] == expected.tolist()
