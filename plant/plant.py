@@ -308,9 +308,8 @@ class Plant:
         terrain less their radius), their number, and their centres (x, z) where the bound is
         under BODY_CLEARANCE_BOUND (None above it: the bound is taken for each); and the speed
         of the fastest body sphere, from the frames now and eps along the velocity. The gate
-        finds a sphere's exact clearance only where the bound does not already rule out contact
-        (on the standard course 7800 of 11551 exchange steps had 5 to 10 of them found here,
-        at 0.9 us each, and the gate needed none)."""
+        finds a sphere's exact clearance only where the bound does not already rule out contact:
+        on the standard course 12565 of them instead of the 38955 that were found here before."""
         spheres, radius = self._body_spheres, self._model.body_radius
         clearances, step_sq = [], 0.0
         for (x, _, z), rotation, (x_ahead, _, z_ahead), rotation_ahead in zip(axles, rotations, axles_ahead,
