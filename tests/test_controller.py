@@ -336,9 +336,15 @@ def test_a_top_seen_below_the_wheels_is_no_step_and_the_selection_decides_again(
     # onto the lower level; climbing it sent the vehicle over that edge on its middle wheels
     _, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=0.0), sensors_of(drop_profile(1.0, 0.4)))
     assert next_ == Switch(NOMINAL)
-    # pitched up, the front wheels are already up on a wall the rear ones are below: not nominal's
-    _, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=0.0), sensors_of(pitch_deg=6.0, bend_deg=-6.0))
+    # pitched up 12 deg, the front wheels are already up on a wall the rear ones are 0.12 m below:
+    # not nominal's
+    _, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=0.0), sensors_of(pitch_deg=12.0, bend_deg=-12.0))
     assert next_ == Switch(EMERGENCY_STOP)
+    # 4.9 deg with the rear extended: a 0.07 m step the front wheels have rolled up in nominal, the
+    # others 0.068 m below (c53a0205c682 stopped there); back to nominal, which drives it
+    _, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=0.0),
+                         sensors_of(pitch_deg=4.9, bend_deg=-4.9, ext_rear=EXT_MAX))
+    assert next_ == Switch(NOMINAL)
     _, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=1.1), sensors_of(step_profile(1.1, 0.25)))
     assert next_ == Stay()
 

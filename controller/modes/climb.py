@@ -43,11 +43,14 @@ def lift_front(c: Context, sensors: Sensors):
                 # No wall rose there: the step was a false one (a descent's far-wall watch once took
                 # the next drop's lower level for it; climbed, the vehicle went over that drop's edge
                 # balanced on its middle wheels and tipped over). Fig. 3 decides again from nominal,
-                # unless the middle module is pitched up: the front wheels are up on a wall the rear
-                # ones are still below, which nominal cannot drive up (it stood there until the run's
-                # time was out).
-                level = sensors["incl_rear_pitch"] <= c.settings.tolerances["level"]
-                return None, Switch(NOMINAL) if level else EMERGENCY
+                # unless the middle module's pitch puts the rear wheels below the middle ones by more
+                # than nominal drives up: the front wheels are up on a wall the rear ones are still
+                # below (it stood there until the run's time was out). Less is a small step the front
+                # wheels have rolled up in nominal, or the wheels sagging into a narrow gap (dense
+                # courses: 0.06-0.08 m steps under the front wheels pitched the middle 4-5.5 deg,
+                # beyond the level tolerance, and stopped the climb: 3d2f29ae16e0, c53a0205c682).
+                below = (c.v.axle_spacing + sensors["ext_rear"]) * math.sin(sensors["incl_rear_pitch"])
+                return None, Switch(NOMINAL) if below <= cl["nominal_step"] else EMERGENCY
             lift = min(1.0, (m.height + cl["lift_clearance"]) / c.front_length(sensors))
             m.goal = math.asin(lift)   # the front module's pitch, in the world's vertical
     if m.height > th["stop_height"] or sensors["incl_rear_pitch"] > cl["tip_pitch"]:
