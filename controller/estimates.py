@@ -14,6 +14,7 @@ class Estimate:
     L: float        # predicted horizontal distance from the emission point to the hit point, formula (2)
     x: float        # horizontal distance from the reference axle to the hit point (l cos(alpha) + L)
     hit: bool       # False when the beam returned nothing (range_max)
+    d: float = 0.0  # the measured range [m]
 
 
 def estimate(r: float, l: float, d: float, alpha: float, theta: float, range_max: float = math.inf) -> Estimate:
@@ -21,7 +22,7 @@ def estimate(r: float, l: float, d: float, alpha: float, theta: float, range_max
     d the measured range, alpha the module's inclination, theta the beam's angle below the module axis."""
     H = r + l * math.sin(alpha) + d * math.sin(alpha - theta)   # (1)
     L = d * math.cos(alpha - theta)                              # (2)
-    return Estimate(H=H, L=L, x=l * math.cos(alpha) + L, hit=d < 0.999 * range_max)
+    return Estimate(H=H, L=L, x=l * math.cos(alpha) + L, hit=d < 0.999 * range_max, d=d)
 
 
 # The estimates the controller uses. The paper's alpha for the front beams is the front module's

@@ -10,11 +10,11 @@ import math
 import pytest
 
 from controller import Controller, load_settings
-from controller.estimates import estimate
+from controller.estimates import estimate, estimates
 from controller.modes import STAGES, descent
 from controller.modes.climb import Landing, RearUp
 from controller.modes.ditch import RearAcross
-from controller.modes.selection import Selection, drivable_ahead
+from controller.modes.selection import Selection, classify, drivable_ahead, select
 from controller.stage import (DITCH_CROSSING, EMERGENCY_STOP, NOMINAL, STEP_CLIMB, STEP_DESCENT, Context,
                               DitchObstacle, DropObstacle, NextStage, Stay, StepObstacle, Switch, Watch)
 from interface.signals import COMMAND_NAMES, DIAGNOSTIC_NAMES
@@ -187,6 +187,44 @@ def test_the_terrain_ahead_is_judged_from_where_the_front_wheels_stand(lower, dr
     # level in itself, `lower` below the wheels
     selection = Selection(terrain=[(1.25 + 0.02 * i, lower) for i in range(10)], hit_from_front=(0.05, lower))
     assert drivable_ahead(settings(), selection) == drivable
+
+
+@pytest.mark.parametrize("front_pitch_deg,mode", [(0.0, EMERGENCY_STOP), (-20.0, EMERGENCY_STOP),
+                                                  (40.0, NOMINAL), (60.0, NOMINAL)])
+def test_no_hit_is_a_drop_beyond_the_stop_height_only_where_the_beam_would_have_reached_one(front_pitch_deg, mode):
+    # nothing within range_max: level or nose down the beam ends 2.6 m or more below the wheels, an
+    # abyss; pitched up it ends above the ground (40 deg: H2 at range_max +0.40 m, read as a step to
+    # climb; 60 deg: 1.9 m, a step too high, an emergency stop)
+    finder = settings().vehicle.rangefinders[1]
+    l, pitch = SPACING + finder.mount_x, math.radians(front_pitch_deg)
+    nothing = estimate(R, l, RANGE_MAX, pitch, finder.angle, RANGE_MAX)
+    assert not nothing.hit
+    assert classify(settings(), nothing, nothing, math.inf) == mode
+
+
+@pytest.mark.parametrize("pitch_deg,bend_deg,ext_front", [(0.0, 22.0, EXT_MAX), (0.0, -18.0, 0.0), (-10.0, 0.0, 0.0)])
+def test_the_front_modules_nose_at_a_wall_is_a_step_to_climb(pitch_deg, bend_deg, ext_front):
+    # rangefinder 2's emitter at a wall (0.01 m): its H is the emitter's own height, 0.59 m above
+    # the middle wheels with the front up 22 deg beyond a ditch (was: a step too high, an emergency
+    # stop), -0.07 m with the front wheels in a pit at its far wall (was: nothing, nominal pushed on)
+    s, selection = settings(), Selection()
+    at_wall = {**sensors_of(pitch_deg=pitch_deg, bend_deg=bend_deg, ext_front=ext_front), "range_1": 0.01,
+               "range_2": 0.01}
+    found = estimates(s.vehicle, at_wall)
+    switches = [select(s, selection, NOMINAL, 0.0, 0.6, at_wall, found) for _ in range(s.confirm_samples)]
+    assert switches[:-1] == [None] * (s.confirm_samples - 1)
+    assert switches[-1].mode == STEP_CLIMB
+    assert switches[-1].obstacle.wall_x == pytest.approx(0.6 + found[1].x)
+
+
+def test_descent_hands_over_to_the_climb_when_the_nose_is_at_a_wall_in_a_pit():
+    # e7175527f539: the rear still up on the near side, the front wheels in a pit beyond the drop,
+    # at its far wall; the emitter in the wall reads 0.00 (H2 -0.07 m: no rise)
+    drop, s, watch = DropObstacle(edge_x=0.0, depth=0.19), settings(), Watch()
+    pit = {**sensors_of(pitch_deg=-3.0, bend_deg=-15.0), "range_1": 0.0, "range_2": 0.0}
+    nexts = [run_stage(STEP_DESCENT, "rear_down", drop, pit, memory=watch, middle_x=5.0)[1]
+             for _ in range(s.confirm_samples)]
+    assert nexts[0] == Stay() and nexts[-1].mode == STEP_CLIMB
 
 
 def test_a_single_lost_reading_does_not_switch_the_mode():

@@ -14,7 +14,7 @@ from ..drives import Task
 from ..settings import Settings
 from ..stage import (BRAKED, DITCH_CROSSING, EMERGENCY, STEP_CLIMB, Context, DitchObstacle, DropObstacle, Sensors, Stage,
                      StepObstacle, Switch, Watch, counterweight_rolling_forward, ended, watched)
-from .selection import classify_here, widest_ditch
+from .selection import at_contact, classify_here, widest_ditch
 
 
 @dataclass
@@ -220,10 +220,11 @@ def rear_down(c: Context, sensors: Sensors):
     # the rear wheels alone: the climb takes over here, the rear still up on the near side. The
     # wall is the one rangefinder 1 saw before the edge, once the front wheels reach it (close
     # to it, rangefinder 2's emitter can end inside the wall and see nothing), or a rise that
-    # rangefinder 2 sees ahead of the front wheels (in the world's vertical).
+    # rangefinder 2 sees ahead of the front wheels (in the world's vertical), or its emitter at a wall
+    # (at_contact: the front wheels in a pit beyond the drop, at its far wall, e7175527f539).
     if o.far_x is not None and c.front_axle_x(sensors) >= o.far_x - c.v.wheel_radius - th["ground"]:
         return None, Switch(STEP_CLIMB, StepObstacle(wall_x=o.far_x))
-    if watched(e2.hit and e2.H > th["step"], c.memory, s):
+    if watched((e2.hit and e2.H > th["step"]) or at_contact(s, e2), c.memory, s):   # a rise, or the nose at a wall
         return None, Switch(STEP_CLIMB, StepObstacle(wall_x=c.middle_x + e2.x))
     return task, ended(ground and level and sensors["ext_rear"] <= tol["extension"])
 

@@ -84,8 +84,8 @@ def select(settings: Settings, selection: Selection, mode: int, time_in_stage: f
     or roll close to tipping (tipping), or a stage that has not ended within stage_timeout, is
     the emergency stop.
     From nominal: the obstacle mode the estimates ask for, confirmed, unless the terrain ahead is
-    drivable (drivable_ahead: a ramp); the front standing at a wall (facing_wall) for wall_time is a
-    step to climb."""
+    drivable (drivable_ahead: a ramp); the front standing at a wall (facing_wall) for wall_time, or
+    its nose at one (at_contact), is a step to climb."""
     th = settings.thresholds
     track_terrain(settings, selection, middle_x, sensors, estimates[1])
     if mode != EMERGENCY_STOP and tipping(settings, sensors):
@@ -99,8 +99,8 @@ def select(settings: Settings, selection: Selection, mode: int, time_in_stage: f
     if e2.hit and drivable:
         selection.edge_seen_x = middle_x + e2.x
     selection.at_wall = selection.at_wall + 1 if facing_wall(settings, e2) else 0
-    if selection.at_wall * settings.period >= th["wall_time"]:   # nominal's push has not taken the front over it
-        wanted = STEP_CLIMB
+    if selection.at_wall * settings.period >= th["wall_time"] or at_contact(settings, e2):
+        wanted = STEP_CLIMB   # nominal's push has not taken the front over the wall, or the nose is at one
     else:
         wanted = NOMINAL if drivable else classify(settings, e1, e2,
                                                    ditch_width(settings, selection.edge_seen_x, middle_x, e1))
@@ -124,6 +124,17 @@ def facing_wall(settings: Settings, e2: Estimate) -> bool:
     0.098 m after a climb): classify's."""
     th = settings.thresholds
     return e2.hit and abs(e2.H) <= th["ground"] and e2.L < th["wall_range"]
+
+
+def at_contact(settings: Settings, e: Estimate) -> bool:
+    """The beam's emitter is at a wall, or in it (a reading shorter than contact_range): the front
+    module's nose is at a wall whose height the beam cannot measure, its H only the emitter's own
+    height. In nominal mode that is a step to climb (the climb measures it, pos 2): classified by
+    that H, the wall was a step above the stop height with the front pitched up 22 deg on the far
+    side of a ditch (4909e482abce, f7c07f1d7fe6: emergency stops), and no obstacle with the front
+    wheels in a pit at its far wall, pitched 18 deg down (e7175527f539: pushed at it in nominal
+    for 125 s, until the run timed out)."""
+    return e.hit and e.d < settings.thresholds["contact_range"]
 
 
 def tipping(settings: Settings, sensors: Sensors) -> bool:
@@ -151,9 +162,14 @@ def classify(settings: Settings, e1: Estimate, e2: Estimate, width: float) -> in
     deep: H2 -0.19), and bridging is safe at any depth. Other depressions between -r and -r/2
     (the paper leaves them open) are driven as descents: a controlled descent is safe at any
     depth. The +-0.56 m limit bounds steps and descents; a ditch is bridged whatever its depth.
+    A beam that returns nothing is a drop beyond the stop height only where its end, range_max
+    along it, lies that deep: pitched up, it ends above the ground (the front 40 deg nose up:
+    H2 +0.40 m at range_max, taken for a step to climb; 60 deg: +1.97 m, a step too high).
     `width` is the ditch's width as far as rangefinder 1 sees it (ditch_width)."""
     th = settings.thresholds
     H2 = e2.H
+    if not e2.hit:   # nothing within range_max: the ground lies somewhere below the beam's end, H2 at range_max
+        return EMERGENCY_STOP if -H2 > th["stop_height"] else NOMINAL
     if H2 > th["step"]:
         return EMERGENCY_STOP if H2 > th["stop_height"] else STEP_CLIMB
     if H2 < th["depression"]:
