@@ -217,6 +217,20 @@ def test_the_front_modules_nose_at_a_wall_is_a_step_to_climb(pitch_deg, bend_deg
     assert switches[-1].obstacle.wall_x == pytest.approx(0.6 + found[1].x)
 
 
+def test_the_nose_on_the_ground_it_is_lowered_to_is_no_wall():
+    # 6465535193b1: the front module pitched 44 deg down over the next drop, its emitter 0.02 m
+    # above the lower level (within r/4 of the level its wheels reach): no step to climb
+    s, selection, watch = settings(), Selection(), Watch()
+    nose_down = {**sensors_of(bend_deg=-44.0), "range_1": 0.02, "range_2": 0.02}
+    found = estimates(s.vehicle, nose_down)
+    switches = [select(s, selection, NOMINAL, 0.0, 0.6, nose_down, found) for _ in range(s.confirm_samples)]
+    assert all(switch is None or switch.mode != STEP_CLIMB for switch in switches)
+    drop = DropObstacle(edge_x=0.0, depth=0.13)
+    nexts = [run_stage(STEP_DESCENT, "rear_down", drop, nose_down, memory=watch, middle_x=1.0)[1]
+             for _ in range(s.confirm_samples)]
+    assert all(next_ == Stay() for next_ in nexts)
+
+
 def test_descent_hands_over_to_the_climb_when_the_nose_is_at_a_wall_in_a_pit():
     # e7175527f539: the rear still up on the near side, the front wheels in a pit beyond the drop,
     # at its far wall; the emitter in the wall reads 0.00 (H2 -0.07 m: no rise)

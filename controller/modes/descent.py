@@ -224,7 +224,7 @@ def rear_down(c: Context, sensors: Sensors):
     # (at_contact: the front wheels in a pit beyond the drop, at its far wall, e7175527f539).
     if o.far_x is not None and c.front_axle_x(sensors) >= o.far_x - c.v.wheel_radius - th["ground"]:
         return None, Switch(STEP_CLIMB, StepObstacle(wall_x=o.far_x))
-    if watched((e2.hit and e2.H > th["step"]) or at_contact(s, e2), c.memory, s):   # a rise, or the nose at a wall
+    if watched((e2.hit and e2.H > th["step"]) or at_contact(s, sensors, e2), c.memory, s):   # a rise, or the nose at a wall
         return None, Switch(STEP_CLIMB, StepObstacle(wall_x=c.middle_x + e2.x))
     return task, ended(ground and level and sensors["ext_rear"] <= tol["extension"])
 

@@ -99,7 +99,7 @@ def select(settings: Settings, selection: Selection, mode: int, time_in_stage: f
     if e2.hit and drivable:
         selection.edge_seen_x = middle_x + e2.x
     selection.at_wall = selection.at_wall + 1 if facing_wall(settings, e2) else 0
-    if selection.at_wall * settings.period >= th["wall_time"] or at_contact(settings, e2):
+    if selection.at_wall * settings.period >= th["wall_time"] or at_contact(settings, sensors, e2):
         wanted = STEP_CLIMB   # nominal's push has not taken the front over the wall, or the nose is at one
     else:
         wanted = NOMINAL if drivable else classify(settings, e1, e2,
@@ -126,15 +126,19 @@ def facing_wall(settings: Settings, e2: Estimate) -> bool:
     return e2.hit and abs(e2.H) <= th["ground"] and e2.L < th["wall_range"]
 
 
-def at_contact(settings: Settings, e: Estimate) -> bool:
-    """The beam's emitter is at a wall, or in it (a reading shorter than contact_range): the front
-    module's nose is at a wall whose height the beam cannot measure, its H only the emitter's own
-    height. In nominal mode that is a step to climb (the climb measures it, pos 2): classified by
-    that H, the wall was a step above the stop height with the front pitched up 22 deg on the far
-    side of a ditch (4909e482abce, f7c07f1d7fe6: emergency stops), and no obstacle with the front
-    wheels in a pit at its far wall, pitched 18 deg down (e7175527f539: pushed at it in nominal
-    for 125 s, until the run timed out)."""
-    return e.hit and e.d < settings.thresholds["contact_range"]
+def at_contact(settings: Settings, sensors: Sensors, e: Estimate) -> bool:
+    """Rangefinder 2's emitter is at a wall, or in it (a reading shorter than contact_range): the
+    front module's nose is at a wall whose height the beam cannot measure, its H only the
+    emitter's own height. In nominal mode that is a step to climb (the climb measures it, pos 2):
+    classified by that H, the wall was a step above the stop height with the front pitched up
+    22 deg on the far side of a ditch (4909e482abce, f7c07f1d7fe6: emergency stops), and no
+    obstacle with the front wheels in a pit at its far wall, pitched 18 deg down (e7175527f539:
+    pushed at it in nominal for 125 s, until the run timed out). Not with the emitter within
+    `ground` of the level the front wheels stand on (steeper than 37 deg nose down): that is the
+    nose on the ground (6465535193b1: the front pitched 44 deg down over the next drop)."""
+    v, th = settings.vehicle, settings.thresholds
+    nose = v.wheel_radius + v.rangefinders[1].mount_x * math.sin(sensors["incl_front_pitch"])
+    return e.hit and e.d < th["contact_range"] and nose > th["ground"]
 
 
 def tipping(settings: Settings, sensors: Sensors) -> bool:
