@@ -579,6 +579,18 @@ def test_the_ditch_counterweight_keeps_the_rear_wheels_where_they_stand():
     assert all(speed == 0.0 for speed in task.wheels.values())
 
 
+@pytest.mark.parametrize("mode,name", [(STEP_CLIMB, "counterweight"), (DITCH_CROSSING, "ditch_counterweight")])
+def test_the_counterweight_levels_the_front_from_the_pitch_it_started_at(mode, name):
+    # where the front cannot be levelled (its nose on a pit's far rim), a bend goal that followed
+    # the middle module's pitch turned the middle on instead: 2 to 79 deg nose down, tipped over
+    stage, obstacle = stage_of(mode, name), DitchObstacle(edge_x=3.0, far_x=3.5)
+    first, now = sensors_of(pitch_deg=-2.0, bend_deg=-15.0), sensors_of(pitch_deg=-30.0, bend_deg=13.0)
+    context = Context(settings(), 1.0, 0.6, obstacle, None, {}, None, first)
+    context.memory = stage.memory(context, first)
+    task, _ = stage.run(context, now)
+    assert task.bend == pytest.approx(math.radians(2.0), abs=1e-9)
+
+
 @pytest.mark.parametrize("depth,extension", [(0.25, 0.0), (0.30, 0.0), (0.50, 0.1708), (0.56, 0.2)])
 def test_descent_extends_the_front_only_as_far_as_its_nose_needs(depth, extension):
     drop = DropObstacle(edge_x=1.0, depth=depth)
