@@ -25,9 +25,16 @@ def ditch_counterweight(c: Context, sensors: Sensors):
 
 
 def to_edge(c: Context, sensors: Sensors):
-    """To the near edge, the frame held straight."""
-    s = c.settings
-    task = Task(wheels={"rear": s.speeds["creep"]}, bend=0.0, bend_rate=s.speeds["lower_rate"],
+    """To the near edge, the frame held straight, all six wheels driving: under the extended
+    counterweight, the front module reaching over the ditch, the middle pair carries the vehicle.
+    The rear pair driven alone left the middle axle short of the edge until the stage timed out:
+    over the ditch just crossed (0.9-1.6 m before this one: 62311a115155, ee889349e381, 0-50 N on
+    the rear wheels against the middle's 300 N), in a shallow pit crossed as a ditch (f344da6f8845)
+    and on ramps (a6ed727501e8: rolled 1.5 m back down a 12 deg ramp; 8a5e22e14c00: to and fro on
+    a 5 deg one, pitched less than the level tolerance). The middle wheels, driven, still measure
+    the travel."""
+    s, creep = c.settings, c.settings.speeds["creep"]
+    task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=0.0, bend_rate=s.speeds["lower_rate"],
                 ext_rear=c.v.extension_max)
     return task, ended(c.middle_x >= c.obstacle.edge_x - s.ditch["edge_gap"])
 
@@ -35,11 +42,12 @@ def to_edge(c: Context, sensors: Sensors):
 @dataclass
 class Reach:
     goal: float                      # the front extension that spans the ditch [m]
+    short: bool                      # fully extended, the front axle stays short of front_margin past the far wall
 
 
 def front_reach(c: Context, sensors: Sensors) -> Reach:
     reach = c.obstacle.far_x + c.settings.ditch["front_margin"] - c.middle_x - c.v.axle_spacing
-    return Reach(goal=min(max(reach, 0.0), c.v.extension_max))
+    return Reach(goal=min(max(reach, 0.0), c.v.extension_max), short=reach > c.v.extension_max)
 
 
 def extend_front(c: Context, sensors: Sensors):
@@ -47,15 +55,19 @@ def extend_front(c: Context, sensors: Sensors):
     distance spans it and the front wheels stand on the far side: the rangefinders see ground
     ahead of them, or the front axle has reached front_margin past the far wall rangefinder 1 saw
     (its wheels on the wall's top, whatever lies beyond: on the dense courses rangefinder 2, 0.4 m
-    ahead of the front wheels, often sees the next obstacle there and the stage never ended)."""
-    s, goal = c.settings, c.memory.goal
+    ahead of the front wheels, often sees the next obstacle there and the stage never ended), or
+    the front is fully extended short of that: the wheels' rims carry them onto the far top as
+    the middle moves across (widest_ditch; a 0.8 m pit with a ditch 0.33 m past it, 30dabd8fff92:
+    the rims on the far corner, rangefinder 2 in the next ditch, the stage timed out)."""
+    s, m = c.settings, c.memory
+    goal = m.goal
     task = Task(wheels={"middle": BRAKED, "rear": BRAKED, "front": BRAKED}, bend=0.0,
                 bend_rate=s.speeds["lower_rate"], ext_front=goal, ext_rear=c.v.extension_max, front_anchor=False)
     ground_ahead = abs(c.world_estimate(sensors, 2).H) <= s.thresholds["ground"]
     across = (c.middle_x + c.front_length(sensors)
               >= c.obstacle.far_x + s.ditch["front_margin"] - s.tolerances["extension"])
     c.obstacle.front_extension = goal
-    return task, ended(c.extension_settled("front", goal, sensors) and (ground_ahead or across))
+    return task, ended(c.extension_settled("front", goal, sensors) and (ground_ahead or across or m.short))
 
 
 def middle_across(c: Context, sensors: Sensors):
