@@ -121,6 +121,7 @@ def _validate(table: Mapping[str, Any], source: str | Path) -> None:
     check_range(table["emergency"]["rest_bend_gain"], 0.0, 1.0, source, "emergency.rest_bend_gain")
     check_range(table["emergency"]["min_deceleration_fraction"], 0.0, 1.0, source, "emergency.min_deceleration_fraction")
     check_range(table["climb"]["rear_up_level_fraction"], 0.0, 1.0, source, "climb.rear_up_level_fraction")
+    check_range(table["ditch"]["slope_deg"], 0.0, 90.0, source, "ditch.slope_deg")
     for key, value in table["speeds"].items():
         check_range(value, 1e-6, None, source, f"speeds.{key}")
 

@@ -474,6 +474,12 @@ def test_ditch_ends_on_ground_under_the_rear_wheels_after_the_gap_or_with_them_a
     assert run_stage(DITCH_CROSSING, "rear_across", ditch, sensors_of(), middle_x=short)[1] == Stay()
     assert run_stage(DITCH_CROSSING, "rear_across", ditch, over_gap, middle_x=short + 0.04)[1] == Stay()
     assert run_stage(DITCH_CROSSING, "rear_across", ditch, sensors_of(), middle_x=short + 0.04)[1] == NextStage()
+    # the gap seen, then ground at the rear wheels' level with the middle pitched nose up: the
+    # rear wheels on a shallow pit's floor, short of its far wall (f344da6f8845)
+    in_pit = {**sensors_of(), "incl_rear_pitch": math.radians(8.0)}   # rangefinder 3 as on level ground
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, in_pit, memory=RearAcross(seen=True))[1] == Stay()
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, in_pit, memory=RearAcross(seen=True),
+                     middle_x=short + 0.04)[1] == NextStage()
 
 
 def test_ditch_hands_a_step_the_front_met_to_the_climb_once_the_rear_wheels_are_across():
@@ -533,19 +539,34 @@ def test_the_ditch_counterweight_keeps_the_rear_wheels_where_they_stand():
     assert all(speed == 0.0 for speed in task.wheels.values())
 
 
-@pytest.mark.parametrize("profile,pitch_deg", [(FLAT, 0.0), (FLAT, 3.5), (FLAT, -12.0), (ditch_profile(0.8, 0.5, 0.5), 0.0)],
-                         ids=["level", "3.5 deg up", "12 deg down", "rear over the last ditch"])
-def test_the_ditch_approach_drives_every_wheel_pair(profile, pitch_deg):
+@pytest.mark.parametrize("room", [0.0, 1.0], ids=["at the edge", "room to roll forward"])
+@pytest.mark.parametrize("pitch_deg,bend_deg", [(-15.0, 0.0), (-2.0, 2.0), (14.0, -14.0)],
+                         ids=["nose down", "nearly level", "nose up"])
+def test_the_ditch_counterweight_holds_the_front_level_unless_pitched_nose_down(room, pitch_deg, bend_deg):
+    # 0576de8a4b0a: pitched 15 deg nose down, the front wheels in a pit; bending the front module
+    # up to level jacked the vehicle up over them to 70 deg nose down (within the level tolerance
+    # the front is held level, as before). 699cc57fb002: tipped back
+    # 14 deg by the rear reaching over the ditch just crossed, the front held level stays on the
+    # ground (held straight, it rose with the tip to 47 deg)
+    task, _ = run_stage(DITCH_CROSSING, "ditch_counterweight", DitchObstacle(edge_x=0.6 + room, far_x=2.0),
+                        sensors_of(pitch_deg=pitch_deg), middle_x=0.6)
+    assert math.degrees(task.bend) == pytest.approx(bend_deg)
+
+
+@pytest.mark.parametrize("profile,pitch_deg,all_six", [(FLAT, 0.0, False), (FLAT, 3.0, True), (FLAT, -12.0, True),
+                                                        (ditch_profile(0.8, 0.5, 0.5), 0.0, True)],
+                         ids=["level", "3 deg up", "12 deg down", "rear over the last ditch"])
+def test_the_ditch_approach_drives_every_wheel_pair_where_the_rear_carries_little(profile, pitch_deg, all_six):
     # the rear wheels, light under the extended counterweight, hung over the ditch just crossed
     # (62311a115155, ee889349e381: 0-50 N against the middle's 300 N) or stood on a ramp's slope
     # (a6ed727501e8: rolled 1.5 m back; 8a5e22e14c00: to and fro on a 5 deg one, pitched less
     # than the level tolerance): driven alone they left the middle axle short of the edge
-    ditch, s = DitchObstacle(edge_x=2.0, far_x=2.6), settings()
+    ditch = DitchObstacle(edge_x=2.0, far_x=2.6)
     sensors = sensors_of(profile, pitch_deg=pitch_deg, ext_rear=EXT_MAX, x=1.0 + SPACING + EXT_MAX)
     task, nxt = run_stage(DITCH_CROSSING, "to_edge", ditch, sensors, middle_x=1.0)
     assert nxt == Stay()
     driven = {group for group, speed in task.wheels.items() if speed}
-    assert driven == {"front", "middle", "rear"}
+    assert driven == ({"front", "middle", "rear"} if all_six else {"rear"})
 
 
 @pytest.mark.parametrize("depth,extension", [(0.25, 0.0), (0.30, 0.0), (0.50, 0.1708), (0.56, 0.2)])

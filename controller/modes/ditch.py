@@ -3,7 +3,7 @@
   4 rear retracted, 5 rear across (pos 11)."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from ..drives import Task
 from ..stage import (BRAKED, STEP_CLIMB, Context, Sensors, Stage, Switch, Watch, counterweight,
@@ -16,26 +16,37 @@ def ditch_counterweight(c: Context, sensors: Sensors):
     the vehicle has crossed (two ditches 1.1 m apart: rolled back by the extension, they fell into
     the first one and the middle axle never reached the second's edge): where the near edge
     leaves room for it, the rear wheels hold where they stand and the front and middle wheels roll
-    forward by the extension's rate; closer to the edge, every wheel holds (counterweight)."""
+    forward by the extension's rate; closer to the edge, every wheel holds (counterweight).
+    The front module is held level; with the middle module pitched nose down beyond the level
+    tolerance, straight: the front wheels then stand lower ahead, in a pit (0576de8a4b0a, 15 deg
+    after a climb), and bending them up to level pressed them into its floor and jacked the
+    middle and rear up over them, the pitch and the bend feeding each other to 70 deg nose down.
+    Pitched nose up (the extending rear reaching over the ditch just crossed tipped 699cc57fb002
+    back 14 deg) the level front stays on the ground ahead; held straight it rose with the tip."""
     v, s = c.v, c.settings
     room = c.obstacle.edge_x - s.ditch["edge_gap"] - c.middle_x
-    if room < v.extension_max - sensors["ext_rear"]:
-        return counterweight(c, sensors)
-    return counterweight_rolling_forward(c, sensors)
+    held = counterweight if room < v.extension_max - sensors["ext_rear"] else counterweight_rolling_forward
+    task, nxt = held(c, sensors)
+    if sensors["incl_rear_pitch"] < -s.tolerances["level"]:
+        task = replace(task, bend=0.0)
+    return task, nxt
 
 
 def to_edge(c: Context, sensors: Sensors):
-    """To the near edge, the frame held straight, all six wheels driving: under the extended
-    counterweight, the front module reaching over the ditch, the middle pair carries the vehicle.
-    The rear pair driven alone left the middle axle short of the edge until the stage timed out:
-    over the ditch just crossed (0.9-1.6 m before this one: 62311a115155, ee889349e381, 0-50 N on
-    the rear wheels against the middle's 300 N), in a shallow pit crossed as a ditch (f344da6f8845)
-    and on ramps (a6ed727501e8: rolled 1.5 m back down a 12 deg ramp; 8a5e22e14c00: to and fro on
-    a 5 deg one, pitched less than the level tolerance). The middle wheels, driven, still measure
-    the travel."""
+    """To the near edge, the frame held straight. The rear wheels drive, and the middle and front
+    ones too where the rear pair carries little under the extended counterweight: over a gap
+    (rangefinder 3 sees none of the ground at their level: the ditch just crossed, 0.9-1.6 m
+    before this one, 62311a115155, ee889349e381, 0-50 N on them against the middle's 300 N, the
+    middle axle stood still until the stage timed out) or on a slope (the middle module pitched
+    beyond the ditch's slope: a6ed727501e8 rolled 1.5 m back down a 12 deg ramp, 8a5e22e14c00 to
+    and fro on a 5 deg one; a shallow pit crossed as a ditch pitches the vehicle too,
+    f344da6f8845). On level ground the rear pair suffices, and the passive middle wheels measure
+    the travel exactly; driven, they still measure it."""
     s, creep = c.settings, c.settings.speeds["creep"]
-    task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=0.0, bend_rate=s.speeds["lower_rate"],
-                ext_rear=c.v.extension_max)
+    sloped = abs(sensors["incl_rear_pitch"]) > s.ditch["slope"]
+    rear_over_gap = c.rear_estimate(sensors).H < s.thresholds["depression"]
+    wheels = {"front": creep, "middle": creep, "rear": creep} if sloped or rear_over_gap else {"rear": creep}
+    task = Task(wheels=wheels, bend=0.0, bend_rate=s.speeds["lower_rate"], ext_rear=c.v.extension_max)
     return task, ended(c.middle_x >= c.obstacle.edge_x - s.ditch["edge_gap"])
 
 
@@ -106,9 +117,13 @@ class RearAcross:
 
 def rear_across(c: Context, sensors: Sensors):
     """Pos 11: drive on until rangefinder 3 sees ground under the rear wheels (their contact)
-    after it has seen the gap (the paper), or, the gap unseen, once the rear axle is past the far
-    wall by rear_past_edge (odometry): on the dense courses the next obstacle is often under the
-    vehicle by then, rangefinder 3 never saw the gap and the stage never ended. With the rear
+    after it has seen the gap with the middle module level, the rear wheels up at the middle
+    ones' level (the paper; in a shallow pit crossed as a ditch the rear wheels reach its floor
+    and the beam sees ground at their level there, the middle pitched nose up: f344da6f8845 ended
+    the crossing with them 0.4 m short of the pit's far wall, and nominal's rear pair could not
+    pull them out), or once the rear axle is past the far wall by rear_past_edge (odometry): on
+    the dense courses the next obstacle is often under the vehicle by then, rangefinder 3 never
+    saw the gap and the stage never ended. With the rear
     wheels on the far side, a step that the front meets (classify_here, confirmed) is handed
     to the climb at once, as the descent's rear_down does (the frame still extended, the climb's
     counterweight ready). Any other mode waits for nominal's selection: handed the descent here
@@ -125,7 +140,8 @@ def rear_across(c: Context, sensors: Sensors):
         return None, Switch(STEP_CLIMB, obstacle_found(STEP_CLIMB, c.edge_seen_x, c.middle_x, e1, e2))
     task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=0.0,
                 bend_rate=s.speeds["lower_rate"], ext_front=o.front_extension, ext_rear=0.0)
-    return task, ended(contact and (m.seen or across))
+    level = abs(sensors["incl_rear_pitch"]) <= s.tolerances["level"]
+    return task, ended(contact and ((m.seen and level) or across))
 
 
 STAGES = (
