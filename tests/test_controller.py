@@ -480,6 +480,9 @@ def test_ditch_ends_on_ground_under_the_rear_wheels_after_the_gap_or_with_them_a
     assert run_stage(DITCH_CROSSING, "rear_across", ditch, in_pit, memory=RearAcross(seen=True))[1] == Stay()
     assert run_stage(DITCH_CROSSING, "rear_across", ditch, in_pit, memory=RearAcross(seen=True),
                      middle_x=short + 0.04)[1] == NextStage()
+    # nose down (a ramp down past the ditch): ground under the rear wheels after the gap ends it
+    ramp_down = {**sensors_of(), "incl_rear_pitch": math.radians(-8.0)}
+    assert run_stage(DITCH_CROSSING, "rear_across", ditch, ramp_down, memory=RearAcross(seen=True))[1] == NextStage()
 
 
 def test_ditch_hands_a_step_the_front_met_to_the_climb_once_the_rear_wheels_are_across():
@@ -497,11 +500,6 @@ def test_ditch_hands_a_step_the_front_met_to_the_climb_once_the_rear_wheels_are_
     assert run_stage(DITCH_CROSSING, "rear_across", ditch, wall, middle_x=across)[1] == NextStage()
 
 
-def c_world_H2(sensors) -> float:
-    """Rangefinder 2's height estimate in the world's vertical (formula (1))."""
-    return Context(settings(), 0.0, 0.0, None).world_estimate(sensors, 2).H
-
-
 def test_the_front_extension_ends_on_the_far_top_though_rangefinder_2_sees_the_next_obstacle():
     # a 0.5 m ditch with a drop 0.5 m past it: rangefinder 2, 0.45 m ahead of the front wheels,
     # sees the drop's floor; the front axle has reached front_margin past the far wall
@@ -509,17 +507,10 @@ def test_the_front_extension_ends_on_the_far_top_though_rangefinder_2_sees_the_n
     next_drop = sensors_of(drop_profile(1.5, 0.3))    # front axle at 1.2 m, no extension needed
     ditch = DitchObstacle(edge_x=0.6, far_x=1.2 - s.ditch["front_margin"])
     assert run_stage(DITCH_CROSSING, "extend_front", ditch, next_drop, middle_x=0.6)[1] == NextStage()
-    # a ditch so wide that the front axle, fully extended, stays short of front_margin past it
-    # (0.9 m, widest_ditch): the stage ends once the extension is out, rangefinder 2 in the next
-    # ditch 0.33 m past it (30dabd8fff92: the rims on the far corner, the stage timed out waiting
-    # for ground ahead); not before
+    # a ditch too wide for the front axle to reach past it: the stage waits for ground ahead
     wide = DitchObstacle(edge_x=0.6, far_x=1.5)
-    next_ditch = ditch_profile(1.83, 1.3, 0.28)
-    extended = sensors_of(next_ditch, ext_front=EXT_MAX)
-    assert c_world_H2(extended) < s.thresholds["depression"]
-    assert run_stage(DITCH_CROSSING, "extend_front", wide, extended, middle_x=0.6)[1] == NextStage()
-    halfway = sensors_of(next_ditch, ext_front=EXT_MAX / 2)
-    assert run_stage(DITCH_CROSSING, "extend_front", wide, halfway, middle_x=0.6)[1] == Stay()
+    extended = sensors_of(drop_profile(1.8, 0.3), ext_front=EXT_MAX)
+    assert run_stage(DITCH_CROSSING, "extend_front", wide, extended, middle_x=0.6)[1] == Stay()
 
 
 def test_the_ditch_counterweight_keeps_the_rear_wheels_where_they_stand():
@@ -553,14 +544,16 @@ def test_the_ditch_counterweight_holds_the_front_level_unless_pitched_nose_down(
     assert math.degrees(task.bend) == pytest.approx(bend_deg)
 
 
-@pytest.mark.parametrize("profile,pitch_deg,all_six", [(FLAT, 0.0, False), (FLAT, 3.0, True), (FLAT, -12.0, True),
-                                                        (ditch_profile(0.8, 0.5, 0.5), 0.0, True)],
-                         ids=["level", "3 deg up", "12 deg down", "rear over the last ditch"])
+@pytest.mark.parametrize("profile,pitch_deg,all_six", [(FLAT, 0.0, False), (FLAT, 3.0, True), (FLAT, 12.0, True),
+                                                        (FLAT, -6.0, False), (ditch_profile(0.8, 0.5, 0.5), 0.0, True)],
+                         ids=["level", "3 deg up", "12 deg up", "6 deg down", "rear over the last ditch"])
 def test_the_ditch_approach_drives_every_wheel_pair_where_the_rear_carries_little(profile, pitch_deg, all_six):
     # the rear wheels, light under the extended counterweight, hung over the ditch just crossed
     # (62311a115155, ee889349e381: 0-50 N against the middle's 300 N) or stood on a ramp's slope
     # (a6ed727501e8: rolled 1.5 m back; 8a5e22e14c00: to and fro on a 5 deg one, pitched less
-    # than the level tolerance): driven alone they left the middle axle short of the edge
+    # than the level tolerance): driven alone they left the middle axle short of the edge. Downhill
+    # the rear pair holds the vehicle and the passive middle wheels measure the travel
+    # (5e17cc56f979: driven, they skidded and the middle axle stopped 0.13 m past the edge)
     ditch = DitchObstacle(edge_x=2.0, far_x=2.6)
     sensors = sensors_of(profile, pitch_deg=pitch_deg, ext_rear=EXT_MAX, x=1.0 + SPACING + EXT_MAX)
     task, nxt = run_stage(DITCH_CROSSING, "to_edge", ditch, sensors, middle_x=1.0)

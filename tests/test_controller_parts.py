@@ -224,4 +224,3 @@ def test_the_controller_refuses_to_be_stepped_at_another_period_than_its_own():
         ctrl.step(0.03, at_rest())   # a 20 ms macro step would run the PIDs and ramps at the wrong dt
     with pytest.raises(PeriodError):
         ctrl.step(0.01, at_rest())   # nor twice at the same time
-

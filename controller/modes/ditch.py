@@ -37,13 +37,14 @@ def to_edge(c: Context, sensors: Sensors):
     ones too where the rear pair carries little under the extended counterweight: over a gap
     (rangefinder 3 sees none of the ground at their level: the ditch just crossed, 0.9-1.6 m
     before this one, 62311a115155, ee889349e381, 0-50 N on them against the middle's 300 N, the
-    middle axle stood still until the stage timed out) or on a slope (the middle module pitched
-    beyond the ditch's slope: a6ed727501e8 rolled 1.5 m back down a 12 deg ramp, 8a5e22e14c00 to
-    and fro on a 5 deg one; a shallow pit crossed as a ditch pitches the vehicle too,
-    f344da6f8845). On level ground the rear pair suffices, and the passive middle wheels measure
-    the travel exactly; driven, they still measure it."""
+    middle axle stood still until the stage timed out) or uphill (the middle module pitched nose
+    up beyond the ditch's slope: a6ed727501e8 rolled 1.5 m back down a 12 deg ramp, 8a5e22e14c00
+    to and fro on a 5 deg one; a shallow pit just crossed as a ditch pitches the vehicle so too,
+    f344da6f8845). On level ground and downhill the rear pair suffices, and the passive middle
+    wheels measure the travel exactly (driven downhill they held the vehicle back, skidding, and
+    measured short: 5e17cc56f979 stopped 0.13 m past the edge instead of 0.02 m before it)."""
     s, creep = c.settings, c.settings.speeds["creep"]
-    sloped = abs(sensors["incl_rear_pitch"]) > s.ditch["slope"]
+    sloped = sensors["incl_rear_pitch"] > s.ditch["slope"]
     rear_over_gap = c.rear_estimate(sensors).H < s.thresholds["depression"]
     wheels = {"front": creep, "middle": creep, "rear": creep} if sloped or rear_over_gap else {"rear": creep}
     task = Task(wheels=wheels, bend=0.0, bend_rate=s.speeds["lower_rate"], ext_rear=c.v.extension_max)
@@ -53,12 +54,11 @@ def to_edge(c: Context, sensors: Sensors):
 @dataclass
 class Reach:
     goal: float                      # the front extension that spans the ditch [m]
-    short: bool                      # fully extended, the front axle stays short of front_margin past the far wall
 
 
 def front_reach(c: Context, sensors: Sensors) -> Reach:
     reach = c.obstacle.far_x + c.settings.ditch["front_margin"] - c.middle_x - c.v.axle_spacing
-    return Reach(goal=min(max(reach, 0.0), c.v.extension_max), short=reach > c.v.extension_max)
+    return Reach(goal=min(max(reach, 0.0), c.v.extension_max))
 
 
 def extend_front(c: Context, sensors: Sensors):
@@ -66,19 +66,15 @@ def extend_front(c: Context, sensors: Sensors):
     distance spans it and the front wheels stand on the far side: the rangefinders see ground
     ahead of them, or the front axle has reached front_margin past the far wall rangefinder 1 saw
     (its wheels on the wall's top, whatever lies beyond: on the dense courses rangefinder 2, 0.4 m
-    ahead of the front wheels, often sees the next obstacle there and the stage never ended), or
-    the front is fully extended short of that: the wheels' rims carry them onto the far top as
-    the middle moves across (widest_ditch; a 0.8 m pit with a ditch 0.33 m past it, 30dabd8fff92:
-    the rims on the far corner, rangefinder 2 in the next ditch, the stage timed out)."""
-    s, m = c.settings, c.memory
-    goal = m.goal
+    ahead of the front wheels, often sees the next obstacle there and the stage never ended)."""
+    s, goal = c.settings, c.memory.goal
     task = Task(wheels={"middle": BRAKED, "rear": BRAKED, "front": BRAKED}, bend=0.0,
                 bend_rate=s.speeds["lower_rate"], ext_front=goal, ext_rear=c.v.extension_max, front_anchor=False)
     ground_ahead = abs(c.world_estimate(sensors, 2).H) <= s.thresholds["ground"]
     across = (c.middle_x + c.front_length(sensors)
               >= c.obstacle.far_x + s.ditch["front_margin"] - s.tolerances["extension"])
     c.obstacle.front_extension = goal
-    return task, ended(c.extension_settled("front", goal, sensors) and (ground_ahead or across or m.short))
+    return task, ended(c.extension_settled("front", goal, sensors) and (ground_ahead or across))
 
 
 def middle_across(c: Context, sensors: Sensors):
@@ -117,11 +113,13 @@ class RearAcross:
 
 def rear_across(c: Context, sensors: Sensors):
     """Pos 11: drive on until rangefinder 3 sees ground under the rear wheels (their contact)
-    after it has seen the gap with the middle module level, the rear wheels up at the middle
-    ones' level (the paper; in a shallow pit crossed as a ditch the rear wheels reach its floor
-    and the beam sees ground at their level there, the middle pitched nose up: f344da6f8845 ended
+    after it has seen the gap, the middle module not pitched nose up beyond the level tolerance
+    (the paper; in a shallow pit crossed as a ditch the rear wheels reach its floor and the beam
+    sees ground at their level there, the rear wheels below the middle ones: f344da6f8845 ended
     the crossing with them 0.4 m short of the pit's far wall, and nominal's rear pair could not
-    pull them out), or once the rear axle is past the far wall by rear_past_edge (odometry): on
+    pull them out; nose down, on a ramp down past the ditch, it ends as before: waiting for the
+    odometry there, 9cc8f36d53f9 began its descent 0.8 m further down the ramp and pitched to
+    62 deg), or once the rear axle is past the far wall by rear_past_edge (odometry): on
     the dense courses the next obstacle is often under the vehicle by then, rangefinder 3 never
     saw the gap and the stage never ended. With the rear
     wheels on the far side, a step that the front meets (classify_here, confirmed) is handed
@@ -140,8 +138,8 @@ def rear_across(c: Context, sensors: Sensors):
         return None, Switch(STEP_CLIMB, obstacle_found(STEP_CLIMB, c.edge_seen_x, c.middle_x, e1, e2))
     task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=0.0,
                 bend_rate=s.speeds["lower_rate"], ext_front=o.front_extension, ext_rear=0.0)
-    level = abs(sensors["incl_rear_pitch"]) <= s.tolerances["level"]
-    return task, ended(contact and ((m.seen and level) or across))
+    rear_below = sensors["incl_rear_pitch"] > s.tolerances["level"]
+    return task, ended(contact and ((m.seen and not rear_below) or across))
 
 
 STAGES = (
