@@ -41,6 +41,8 @@ class Task:
     extension_rate: float | None = None       # [m/s] ramp of the extension tasks; None: speeds.extension_rate
     front_carried: bool = False        # the front wheels are off the ground: the frame carries the front module
     rear_carried: bool = False         # the bend lifts the rear module (the front wheels on the ground ahead)
+    rear_reaction_held: bool = False   # the front and middle wheels hold the middle module against the rear
+                                       # extension drive's force (fed forward: their speed loops alone give way)
     wheels_from_measured: bool = False # when this turns on, the wheel speed tasks restart from the measured
                                        # speeds (a stop: the deceleration to zero is then fed forward)
 
@@ -158,6 +160,9 @@ class Drives:
         # the driven wheels share the vehicle's mass.
         driven = [group for group in GROUPS if task.wheels.get(group) is not None]
         share = v.wheel_inertia + v.mass / (2 * len(driven)) * r ** 2 if driven else 0.0
+        # The rear extension drive pushes the middle module forward by its force (back when it pulls
+        # the rear in); the four front and middle wheels hold it with the opposite traction.
+        held = -commands["force_ext_rear"] * r / 4 if task.rear_reaction_held else 0.0
         steer = turn * v.track / 2 / r
         for group in GROUPS:
             for i, side in zip(GROUP_WHEELS[group], (-1.0, 1.0)):   # left, right
@@ -166,7 +171,7 @@ class Drives:
                     pid.reset()
                     commands[WHEEL_TORQUES[i]] = 0.0
                 else:
-                    ahead = share * self.speed_ramps[group].rate / r
+                    ahead = share * self.speed_ramps[group].rate / r + (held if group != "rear" else 0.0)
                     torque = pid.step(omega[group] + side * steer - sensors[WHEEL_SPEEDS[i]]) + ahead
                     commands[WHEEL_TORQUES[i]] = min(max(torque, -v.wheel_torque_max), v.wheel_torque_max)
         return {name: commands[name] for name in COMMAND_NAMES}

@@ -91,6 +91,25 @@ def test_drives_apply_the_correction_to_the_wheel_regulators():
     assert passive["wheel_torque_1"] == passive["wheel_torque_3"] == 0.0
 
 
+def test_held_wheels_take_the_rear_extensions_pull_when_the_task_says_so():
+    # pulling in the rear, its body on a ditch's near corner, the held front and middle wheels gave
+    # way (their speed loops give 0.7 N m per rad/s): the middle dragged 0.19 m back onto the far corner
+    settings = load_settings(PARAMS, 0.3)
+    r = settings.vehicle.wheel_radius
+    sensors = at_rest()
+    sensors["ext_rear"] = 0.2
+    held = {"front": 0.0, "middle": 0.0, "rear": 0.0}
+    pull = Task(wheels=held, ext_rear=0.0, rear_reaction_held=True)
+    commands = Drives(settings).step(pull, sensors)
+    force = commands["force_ext_rear"]
+    assert force < 0.0                                  # the drive pulls the rear module in
+    for front_or_middle in ("wheel_torque_1", "wheel_torque_2", "wheel_torque_3", "wheel_torque_4"):
+        assert commands[front_or_middle] == pytest.approx(-force * r / 4)
+    assert commands["wheel_torque_5"] == commands["wheel_torque_6"] == 0.0
+    plain = Drives(settings).step(Task(wheels=held, ext_rear=0.0), sensors)
+    assert plain["force_ext_rear"] == force and plain["wheel_torque_3"] == 0.0
+
+
 def test_bend_regulator_holds_against_a_deviation_and_is_passive_on_request():
     drives = Drives(load_settings(PARAMS, 0.3))
     sensors = at_rest()

@@ -76,11 +76,15 @@ def pull_in_rear(c: Context, sensors: Sensors):
     vehicle cannot tip back when the rear wheels hang). Until it is in, a frame whose rear wheels
     hang (a ditch wider than 0.7 m) is balanced on the middle wheels: it retracts at retract_rate
     (at the extension rate, 0.84 m and 0.9 m ditches at friction 0.3 tipped back, the rear wheels
-    caught on the near wall and dragged the middle wheels back onto the far corner; on main too)."""
+    caught on the near wall and dragged the middle wheels back onto the far corner; on main too).
+    The front and middle wheels hold against the retraction's pull (rear_reaction_held): with the
+    rear module's body resting on the near corner, the held wheels' speed loops gave way, and at
+    friction 0.7 a 0.9 m ditch's crossing ended with the middle wheels dragged 0.19 m back onto the
+    far corner, wedged there until the stage timed out (capability matrix, 10 ms of delay)."""
     s = c.settings
     task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED}, bend=0.0,
                 bend_rate=s.speeds["lower_rate"], ext_front=c.obstacle.front_extension, ext_rear=0.0,
-                extension_rate=s.ditch["retract_rate"])
+                extension_rate=s.ditch["retract_rate"], rear_reaction_held=True)
     return task, ended(c.extension_settled("rear", 0.0, sensors))
 
 
