@@ -121,6 +121,7 @@ def _validate(table: Mapping[str, Any], source: str | Path) -> None:
     check_range(table["emergency"]["rest_bend_gain"], 0.0, 1.0, source, "emergency.rest_bend_gain")
     check_range(table["emergency"]["min_deceleration_fraction"], 0.0, 1.0, source, "emergency.min_deceleration_fraction")
     check_range(table["climb"]["rear_up_level_fraction"], 0.0, 1.0, source, "climb.rear_up_level_fraction")
+    check_range(table["climb"]["inchworm_rate"], 1e-6, None, source, "climb.inchworm_rate")
     for key, value in table["speeds"].items():
         check_range(value, 1e-6, None, source, f"speeds.{key}")
 

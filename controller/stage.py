@@ -54,6 +54,7 @@ class StepObstacle:
     wall_x: float                    # where rangefinder 2 met the wall
     height: float | None = None      # measured while the front rises (pos 2)
     lift: float | None = None        # the bend angle that lifts the front wheels clear of it
+    front_hold: Any = None           # pos 4-5: the front wheels kept from a ditch beyond it (climb.FrontHold)
 
 
 @dataclass

@@ -12,7 +12,7 @@ import pytest
 from controller import Controller, load_settings
 from controller.estimates import estimate
 from controller.modes import STAGES, descent
-from controller.modes.climb import Landing, RearUp
+from controller.modes.climb import FrontHold, Landing
 from controller.modes.ditch import RearAcross
 from controller.modes.selection import Selection, drivable_ahead
 from controller.stage import (DITCH_CROSSING, EMERGENCY_STOP, NOMINAL, STEP_CLIMB, STEP_DESCENT, Context,
@@ -343,26 +343,77 @@ def test_a_top_seen_below_the_wheels_is_no_step_and_the_selection_decides_again(
     assert next_ == Stay()
 
 
-@pytest.mark.parametrize("profile,edge_x,holds", [(ditch_profile(1.55, 0.6, 0.55), 1.55, True),
-                                                  (drop_profile(1.55, 0.3), 1.55, False),
-                                                  (ditch_profile(1.9, 0.6, 0.55), 1.9, False)],
-                         ids=["ditch at the rims", "drop at the rims", "rims short of the ditch"])
-def test_pulling_up_the_rear_the_wheels_hold_at_the_edge_of_a_ditch(profile, edge_x, holds):
+def ramp_profile(x: float, slope_deg: float) -> list[tuple[float, float]]:
+    return [(-10.0, 0.0), (x, 0.0), (x + 3.0, -3.0 * math.tan(math.radians(slope_deg))), (20.0, -1.0)]
+
+
+HELD = {"front": 0.0, "middle": 0.0, "rear": 0.0}
+
+
+@pytest.mark.parametrize("profile,holds", [(ditch_profile(1.62, 0.6, 0.55), True), (drop_profile(1.62, 0.3), False),
+                                           (ramp_profile(1.62, 15.0), False), (ditch_profile(2.0, 0.6, 0.55), False)],
+                         ids=["ditch at the rims", "drop at the rims", "ramp down at the rims", "rims short of the ditch"])
+@pytest.mark.parametrize("stage_name", ["middle_over_edge", "pull_up_rear"])
+def test_the_front_wheels_hold_at_the_edge_of_a_ditch_and_the_middle_and_rear_inch_on(profile, holds, stage_name):
     # the front extended reaches 0.8 m ahead of the middle axle (the front rims at 1.6 m here):
-    # rolled on over a 0.55 m ditch's near edge while the rear came up, the front wheels fell in and
-    # the vehicle tipped in nose first (dense courses, seeds 1674174966 and 1058719966); down a
-    # drop they roll on (held there, four dense courses that complete ended in a stage timeout)
+    # rolled on over the edge of a ditch while the middle or rear was still coming up, the front
+    # wheels fell in and the middle module went nose down on its middle wheels, 36 to 60 deg
+    # (dense courses; one tipped over). Held, the front module retracts with the front wheels
+    # anchored (formula (3)): the middle and rear wheels roll on at its rate. Down a drop or a ramp
+    # they roll on (held there, dense courses that complete ended in the stage's timeout).
     s, step = settings(), StepObstacle(wall_x=0.0, height=0.25, lift=0.5)
     ahead = sensors_of(profile, ext_front=EXT_MAX, ext_rear=EXT_MAX)
-    memory = RearUp()
-    stage = stage_of(STEP_CLIMB, "pull_up_rear")
-    task, _ = stage.run(Context(s, 0.0, 0.6, step, memory, {}, edge_x), ahead)
-    creep = s.climb["creep"]
-    assert set(task.wheels.values()) == {0.0 if holds else creep}
-    # held once at the edge, the wheels stay held though the beams then see level ground
-    task, _ = stage.run(Context(s, 0.01, 0.6, step, memory, {}, edge_x),
-                        sensors_of(ext_front=EXT_MAX, ext_rear=EXT_MAX))
-    assert set(task.wheels.values()) == {0.0 if holds else creep}
+    stage = stage_of(STEP_CLIMB, stage_name)
+    # the selection's edge dates from the front raised over the step, well beyond: not used
+    context = Context(s, 0.0, 0.6, step, None, {}, 3.0)
+    memory = context.memory = stage.memory(context, ahead)
+    task, _ = stage.run(context, ahead)
+    if not holds:
+        assert task.wheels["front"] == s.climb["creep"] and task.ext_front == EXT_MAX
+        return
+    assert task.wheels == HELD and task.ext_front == 0.0 and task.front_anchor
+    assert task.extension_rate == s.climb["inchworm_rate"]
+    # held once at the edge, the front wheels stay held though the beams then see level ground
+    task, _ = stage.run(Context(s, 0.01, 0.6, step, memory, {}, 3.0), sensors_of(ext_front=EXT_MAX, ext_rear=EXT_MAX))
+    assert task.wheels == HELD and task.ext_front == 0.0
+
+
+def test_the_front_holds_where_rangefinder_2_last_saw_level_ground_before_the_depression():
+    # level ground ahead of the rims, then the beam over a ditch (at 2.0 m): the rims go on to
+    # where it last saw level ground, and hold there
+    s, step = settings(), StepObstacle(wall_x=0.0, height=0.25, lift=0.5)
+    stage, profile = stage_of(STEP_CLIMB, "pull_up_rear"), ditch_profile(2.0, 0.7, 0.55)
+
+    def held_at(x: float) -> bool:
+        task, _ = stage.run(Context(s, 0.0, x, step, None, {}), sensors_of(profile, ext_front=EXT_MAX, x=x))
+        return task.wheels == HELD
+    assert not held_at(0.6)
+    edge_x = step.front_hold.edge_x
+    assert edge_x is not None and 1.7 < edge_x < 2.0
+    rims = SPACING + EXT_MAX + R                     # ahead of the middle axle
+    assert not held_at(edge_x - rims - 0.03) and step.front_hold.edge_x == edge_x   # the beam over the ditch
+    assert held_at(edge_x - rims + 0.01)
+    # the ditch seen only once the front axle is past that edge: its wheels are down already
+    step.front_hold = FrontHold(edge_x=edge_x)
+    assert not held_at(edge_x - SPACING - EXT_MAX + 0.05)
+
+
+def test_held_at_the_edge_with_the_stroke_spent_the_rear_is_up_on_ground_and_level():
+    # the odometry, adrift after a few obstacles, does not count the rear axle past the wall
+    # (24275163138b: 0.07 m past it, all six wheels loaded, the next ditch's edge 1.46 m beyond the
+    # wall): level and on the rear beam's ground, the climb ends there
+    s, stage = settings(), stage_of(STEP_CLIMB, "pull_up_rear")
+
+    def step(held: bool) -> StepObstacle:
+        return StepObstacle(wall_x=0.5, height=0.12, lift=0.3, front_hold=FrontHold(at_edge=held))
+    level, held, stalls = sensors_of(ext_front=0.0), step(True), {}
+    assert stage.run(Context(s, 0.0, 0.6, held, None, stalls), level)[1] == Stay()      # not at one instant
+    assert stage.run(Context(s, 0.6, 0.6, held, None, stalls), level)[1] == NextStage()  # for the stall time
+    assert stage.run(Context(s, 0.0, 0.6, step(False), None, {}), level)[1] == Stay()   # not held: drive on
+    stroke_left = sensors_of(ext_front=0.1)
+    assert stage.run(Context(s, 0.0, 0.6, step(True), None, {}), stroke_left)[1] == Stay()
+    hanging = sensors_of([(-10.0, -0.12), (0.2, -0.12), (0.2, 0.0), (20.0, 0.0)], pitch_deg=1.0)
+    assert stage.run(Context(s, 0.0, 0.6, step(True), None, {}), hanging)[1] == Stay()
 
 
 def test_the_climb_ends_with_the_rear_up_though_the_middle_wheels_are_down_in_what_follows():

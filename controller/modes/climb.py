@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from ..drives import Task
 from ..stage import (BRAKED, DITCH_CROSSING, EMERGENCY, NEXT_STAGE, NOMINAL, STAY, Context, Sensors, Stage, Switch,
                      counterweight, ended)
-from .selection import classify_here
+from .selection import classify
 
 
 @dataclass
@@ -107,8 +107,64 @@ def land_front(c: Context, sensors: Sensors):
 
 
 @dataclass
+class FrontHold:
+    """The front wheels kept from rolling over the near edge of a ditch beyond the step, from
+    the middle wheels' crossing of the edge (pos 4) to the end of the climb (pos 5)."""
+    edge_x: float | None = None      # where rangefinder 2 last saw level ground before the ditch
+    deep: bool = False               # it has seen the ditch
+    at_edge: bool = False            # the front rims have reached the edge: held from then on
+
+
+@dataclass
 class OverEdge:
     start_pitch: float               # the middle module's pitch when the stage began, if nose down
+
+
+def front_at_edge(c: Context, sensors: Sensors) -> bool:
+    """The front rims have reached the near edge of a ditch deeper than a wheel radius ahead:
+    the front extended reaches 0.8 m ahead of the middle axle, and on the dense courses the next
+    obstacle lies 0.3 to 1.6 m past the step; rolled over its edge while the middle or rear was
+    still coming up, the front wheels fell in and the middle module went nose down on its middle
+    wheels (dfb43108f078, 0c31654dc34a, 1dcc65f67be2: 36 to 60 deg, the last one tipped over).
+    The edge is where rangefinder 2 last saw level ground (from the front wheels) before it saw
+    the ditch, in these two stages: the selection's dates from the front raised over the
+    step (0c31654dc34a: 0.5 m beyond the true edge), and over a pit narrower than the beam's reach
+    the beam soon sees level ground again on the far side (8cc6d4601cf8: 0.43 m wide, the front
+    wheels fell in). A ditch seen before any level ground is within the beam's reach."""
+    o, th = c.obstacle, c.settings.thresholds
+    e1, e2 = c.world_estimate(sensors, 1), c.world_estimate(sensors, 2)
+    if o.front_hold is None:
+        o.front_hold = FrontHold()
+    hold = o.front_hold
+    if hold.at_edge or not e2.hit:
+        return hold.at_edge
+    # the hit from the front wheels' contact (selection.track_terrain's): level, or deeper than a
+    # wheel radius below them and steeper than a ramp the vehicle drives down (drivable_ahead's
+    # test), a ditch by Fig. 3's test (its far wall in rangefinder 1's view, the width from this
+    # edge or the rims). Onto a drop or a wide trench's floor the front rolls on: held there, the
+    # stage never ended (b0258bad87f0: a 0.25 m deep, 1.46 m wide trench 1 m past the step).
+    reach, pitch = c.front_length(sensors), sensors["incl_front_pitch"]
+    dx, dz = e2.x - reach * math.cos(pitch), e2.H - reach * math.sin(pitch)
+    if not hold.deep and abs(dz) <= th["ground"]:
+        hold.edge_x = c.middle_x + e2.x
+    front_rim = c.front_axle_x(sensors) + c.v.wheel_radius
+    width = c.middle_x + e1.x - (front_rim if hold.edge_x is None else hold.edge_x)
+    hold.deep = hold.deep or (dz < -c.v.wheel_radius and -dz > math.tan(th["ramp_max"]) * max(dx, 0.0)
+                              and classify(c.settings, e1, e2, width) == DITCH_CROSSING)
+    # Seen only with the front axle past the edge, the front wheels are down it already: held there,
+    # the vehicle stood on its middle wheels nose down (8e82d93761a3: a 0.29 m drop, a ditch to
+    # Fig. 3's test once rangefinder 1 saw the far wall of the ditch beyond it).
+    hold.at_edge = hold.deep and (hold.edge_x is None or front_rim >= hold.edge_x > c.front_axle_x(sensors))
+    return hold.at_edge
+
+
+def inchworm(c: Context, task: Task) -> Task:
+    """The front wheels held at the edge: the front module retracts while the middle and rear wheels
+    hold their speed task of zero, so by formula (3) (the front wheels anchored) they roll forward
+    at its rate: the middle and rear axles advance up to the stroke while the front wheels stay."""
+    task.wheels = {"front": BRAKED, "middle": BRAKED, "rear": BRAKED}
+    task.ext_front, task.front_anchor, task.extension_rate = 0.0, True, c.settings.climb["inchworm_rate"]
+    return task
 
 
 def middle_over_edge(c: Context, sensors: Sensors):
@@ -116,7 +172,8 @@ def middle_over_edge(c: Context, sensors: Sensors):
     wheels ride just above the top), until the middle axle is past the edge. The middle module
     rises or levels here; pitching nose down it is going down the far side of something (the
     front wheels over a ditch or drop beyond the top, the rear wheels up): held level, the front
-    gives it no support and it tipped over forwards: emergency stop."""
+    gives it no support and it tipped over forwards: emergency stop. With the front wheels at the
+    edge of a ditch (front_at_edge) the middle goes on by the inchworm."""
     o, cl, emax = c.obstacle, c.settings.climb, c.v.extension_max
     if sensors["incl_rear_pitch"] < c.memory.start_pitch - cl["middle_drop_pitch"]:
         return None, EMERGENCY
@@ -124,12 +181,9 @@ def middle_over_edge(c: Context, sensors: Sensors):
     creep = cl["creep"]
     task = Task(wheels={"front": creep, "rear": creep}, bend=bend, bend_rate=cl["land_rate"],
                 ext_front=emax, ext_rear=emax)
+    if front_at_edge(c, sensors):
+        task = inchworm(c, task)
     return task, ended(c.middle_x >= o.wall_x + cl["middle_past_edge"])
-
-
-@dataclass
-class RearUp:
-    at_edge: bool = False            # the front wheels have reached the edge of a depression ahead
 
 
 def pull_up_rear(c: Context, sensors: Sensors):
@@ -157,29 +211,34 @@ def pull_up_rear(c: Context, sensors: Sensors):
     middle_level = sensors["incl_rear_pitch"] <= level
     rear_over_top = middle_level and H3 >= -2 * th["ground"]
     bend = None if rear_over_top else cl["rear_lift_pitch"] - max(sensors["incl_rear_pitch"], 0.0)
-    # The front extended reaches 0.8 m ahead of the middle axle: where a ditch deeper than a wheel
-    # radius follows the step (Fig. 3's test: a depression with its far wall in reach), its wheels
-    # must not roll over the near edge while the rear is still coming up (dense courses: they did,
-    # the crossing began with them falling into a 0.55 m ditch, and the vehicle tipped in nose
-    # first). From the edge on the wheels hold; the rear module still retracts. Onto a drop, a
-    # ramp down or a shallow trench's floor they roll on (held there, dense courses that complete
-    # ended in the stage's timeout).
-    front_rim = c.front_axle_x(sensors) + c.v.wheel_radius
-    e1, e2 = c.world_estimate(sensors, 1), c.world_estimate(sensors, 2)
-    if (c.edge_seen_x is not None and front_rim >= c.edge_seen_x and e2.H < -c.v.wheel_radius
-            and classify_here(c, e1, e2) == DITCH_CROSSING):
-        c.memory.at_edge = True
-    wheel = BRAKED if c.memory.at_edge else creep
-    task = Task(wheels={"front": wheel, "middle": wheel, "rear": wheel}, bend=bend,
+    task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=bend,
                 bend_rate=cl["land_rate"], ext_front=c.v.extension_max, ext_rear=0.0, front_anchor=False,
                 extension_rate=cl["extension_rate"], rear_carried=True)
+    # From the edge of a ditch on (front_at_edge: a ditch or pit deeper than a wheel radius; onto a
+    # drop or a ramp down they roll on) the front wheels hold and the middle and rear go on by the
+    # inchworm, the rear module still retracting. Held with all wheels, the stage never ended: the
+    # rear axle 0.05 to 0.1 m short of where the odometry counts it past the wall (55ede0cdec88,
+    # 24275163138b: 30 s, then the emergency stop).
+    held = front_at_edge(c, sensors)
+    if held:
+        task = inchworm(c, task)
     # Nor is the rear beam's ground: with the rear wheels on the corner the beam meets the wall a
     # few centimetres below the top, within the ground tolerance. The odometry says when the rear
     # axle is past the edge.
     rear_past = c.middle_x - c.rear_length(sensors) >= c.obstacle.wall_x + cl["rear_past_edge"]
-    done = (abs(H3) <= th["ground"] and sensors["ext_rear"] <= tol["extension"]
-            and sensors["incl_rear_pitch"] <= level and rear_past)
-    return task, ended(done)
+    up = (abs(H3) <= th["ground"] and sensors["ext_rear"] <= tol["extension"]
+          and sensors["incl_rear_pitch"] <= level)
+    # Held at the edge with the stroke spent, the rear wheels are as far as they go: up by the rear
+    # beam's ground and the level alone, for the stall time (24275163138b: the rear axle 0.07 m past
+    # the wall, all six wheels loaded and level, not counted past by the odometry and the wall's
+    # estimate; the next ditch's edge 1.46 m beyond the wall leaves no more room). Not at one
+    # instant: rocking on the middle wheels, the rear short of the wall, the vehicle passed level.
+    settled = False
+    if up and held and sensors["ext_front"] <= tol["extension"]:
+        settled = c.t - c.stalls.setdefault("rear_up", c.t) >= tol["stall_time"]
+    else:
+        c.stalls.pop("rear_up", None)
+    return task, ended(up and (rear_past or settled))
 
 
 STAGES = (
@@ -189,5 +248,5 @@ STAGES = (
     Stage(land_front, odometry="rear", memory=lambda c, s: Landing(start_pitch=s["incl_rear_pitch"])),
     Stage(middle_over_edge, odometry="rear",
           memory=lambda c, s: OverEdge(start_pitch=min(s["incl_rear_pitch"], 0.0))),
-    Stage(pull_up_rear, memory=lambda c, s: RearUp()),
+    Stage(pull_up_rear),
 )
