@@ -396,6 +396,13 @@ def test_the_front_holds_where_rangefinder_2_last_saw_level_ground_before_the_de
     # the ditch seen only once the front axle is past that edge: its wheels are down already
     step.front_hold = FrontHold(edge_x=edge_x)
     assert not held_at(edge_x - SPACING - EXT_MAX + 0.05)
+    # no level ground seen: below the wheels first seen with the axle a wheel radius back, a drop
+    # then, they are down it already; seen just now, they hold
+    x = edge_x - SPACING - EXT_MAX + 0.05
+    step.front_hold = FrontHold(below_x=x + SPACING + EXT_MAX - R - 0.01)
+    assert not held_at(x)
+    step.front_hold = FrontHold(below_x=x + SPACING + EXT_MAX - 0.05)
+    assert held_at(x)
 
 
 def test_held_at_the_edge_with_the_stroke_spent_the_rear_is_up_on_ground_and_level():

@@ -111,6 +111,7 @@ class FrontHold:
     """The front wheels kept from rolling over the near edge of a ditch beyond the step, from
     the middle wheels' crossing of the edge (pos 4) to the end of the climb (pos 5)."""
     edge_x: float | None = None      # where rangefinder 2 last saw level ground before the ditch
+    below_x: float | None = None     # without that: the front axle's x when it first saw below its wheels
     deep: bool = False               # it has seen the ditch
     at_edge: bool = False            # the front rims have reached the edge: held from then on
 
@@ -130,7 +131,7 @@ def front_at_edge(c: Context, sensors: Sensors) -> bool:
     the ditch, in these two stages: the selection's dates from the front raised over the
     step (0c31654dc34a: 0.5 m beyond the true edge), and over a pit narrower than the beam's reach
     the beam soon sees level ground again on the far side (8cc6d4601cf8: 0.43 m wide, the front
-    wheels fell in). A ditch seen before any level ground is within the beam's reach."""
+    wheels fell in)."""
     o, th = c.obstacle, c.settings.thresholds
     e1, e2 = c.world_estimate(sensors, 1), c.world_estimate(sensors, 2)
     if o.front_hold is None:
@@ -145,16 +146,25 @@ def front_at_edge(c: Context, sensors: Sensors) -> bool:
     # stage never ended (b0258bad87f0: a 0.25 m deep, 1.46 m wide trench 1 m past the step).
     reach, pitch = c.front_length(sensors), sensors["incl_front_pitch"]
     dx, dz = e2.x - reach * math.cos(pitch), e2.H - reach * math.sin(pitch)
+    front_axle = c.front_axle_x(sensors)
     if not hold.deep and abs(dz) <= th["ground"]:
         hold.edge_x = c.middle_x + e2.x
-    front_rim = c.front_axle_x(sensors) + c.v.wheel_radius
+    if hold.edge_x is None and hold.below_x is None and dz < -th["ground"]:
+        hold.below_x = front_axle
+    front_rim = front_axle + c.v.wheel_radius
     width = c.middle_x + e1.x - (front_rim if hold.edge_x is None else hold.edge_x)
     hold.deep = hold.deep or (dz < -c.v.wheel_radius and -dz > math.tan(th["ramp_max"]) * max(dx, 0.0)
                               and classify(c.settings, e1, e2, width) == DITCH_CROSSING)
     # Seen only with the front axle past the edge, the front wheels are down it already: held there,
     # the vehicle stood on its middle wheels nose down (8e82d93761a3: a 0.29 m drop, a ditch to
-    # Fig. 3's test once rangefinder 1 saw the far wall of the ditch beyond it).
-    hold.at_edge = hold.deep and (hold.edge_x is None or front_rim >= hold.edge_x > c.front_axle_x(sensors))
+    # Fig. 3's test once rangefinder 1 saw the far wall of the ditch beyond it, the front 0.36 m
+    # on). In view from the start, the edge lies from the front wheels to the beam's reach: they
+    # hold unless they have gone a wheel radius on since.
+    if hold.edge_x is not None:
+        near = front_rim >= hold.edge_x > front_axle
+    else:
+        near = hold.below_x is not None and front_axle < hold.below_x + c.v.wheel_radius
+    hold.at_edge = hold.deep and near
     return hold.at_edge
 
 
