@@ -82,7 +82,6 @@ class Context:
     memory: Any = None
     stalls: dict[str, float] = field(default_factory=dict)
     edge_seen_x: float | None = None   # where rangefinder 2 last saw level ground (in nominal)
-    start: Sensors | None = None       # the sensors of the stage's first period (None: this is it)
 
     @property
     def v(self) -> Vehicle:
@@ -157,19 +156,9 @@ def counterweight(c: Context, sensors: Sensors) -> tuple[Task, Next]:
     (feasibility study). The wheels hold; formula (3) rolls the rear ones back with it; the
     front module is held level."""
     v = c.v
-    task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED}, bend=front_level_bend(c, sensors),
+    task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED}, bend=-sensors["incl_rear_pitch"],
                 bend_rate=c.settings.speeds["lift_rate"], ext_rear=v.extension_max)
     return task, NEXT_STAGE if c.extension_settled("rear", v.extension_max, sensors) else STAY
-
-
-def front_level_bend(c: Context, sensors: Sensors) -> float:
-    """The bend that levels the front module, from the middle module's pitch on the stage's first
-    period, not its pitch now: where the front cannot be levelled (its nose on a pit's far rim, its
-    wheels hanging in the pit) a bend that followed the middle's pitch turned the middle instead,
-    which raised the goal again; balanced on its middle wheels the vehicle pitched from 2 to 79 deg
-    nose down in 3 s and tipped over (dense course 0576de8a4b0a, the ditch's counterweight)."""
-    first = c.start if c.start is not None else sensors
-    return -first["incl_rear_pitch"]
 
 
 def counterweight_rolling_forward(c: Context, sensors: Sensors, speed: float = 0.0) -> tuple[Task, Next]:
@@ -177,7 +166,7 @@ def counterweight_rolling_forward(c: Context, sensors: Sensors, speed: float = 0
     gap the vehicle has crossed): the front and middle wheels roll forward by the extension's
     rate, plus `speed`."""
     v, rate = c.v, max(sensors["ext_rear_rate"], 0.0) + speed
-    task = Task(wheels={"front": rate, "middle": rate, "rear": rate}, bend=front_level_bend(c, sensors),
+    task = Task(wheels={"front": rate, "middle": rate, "rear": rate}, bend=-sensors["incl_rear_pitch"],
                 bend_rate=c.settings.speeds["lift_rate"], ext_rear=v.extension_max)
     return task, ended(c.extension_settled("rear", v.extension_max, sensors))
 
