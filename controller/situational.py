@@ -36,6 +36,7 @@ class State:
     stage_start: float = 0.0
     memory: Any = None                 # the current stage's memory, made on its first period
     memory_made: bool = False
+    start: dict[str, float] | None = None   # the sensors of the current stage's first period
     stalls: dict[str, float] = field(default_factory=dict)
     obstacle: Any = None               # what the estimates found, for the current mode
     selection: Selection = field(default_factory=Selection)
@@ -90,7 +91,7 @@ class Controller:
 
     def begin_stage(self, t: float) -> None:
         st = self.state
-        st.stage_start, st.memory, st.memory_made, st.stalls = t, None, False, {}
+        st.stage_start, st.memory, st.memory_made, st.stalls, st.start = t, None, False, {}, None
 
     def stage_task(self, t: float, sensors: Sensors) -> Task:
         """Run the current stage; a switch to another mode runs that mode's first stage at once."""
@@ -98,10 +99,10 @@ class Controller:
         for _ in range(len(STAGES)):   # each switch enters another mode: a bounded chain
             stage = STAGES[st.mode][st.stage]
             context = Context(self.settings, t, st.middle_x, st.obstacle, st.memory, st.stalls,
-                              st.selection.edge_seen_x)
+                              st.selection.edge_seen_x, st.start)
             if not st.memory_made:
-                st.memory, st.memory_made = stage.memory(context, sensors), True
-                context.memory = st.memory
+                st.memory, st.memory_made, st.start = stage.memory(context, sensors), True, dict(sensors)
+                context.memory, context.start = st.memory, st.start
             task, next_ = stage.run(context, sensors)
             if isinstance(next_, Switch):
                 self.enter(next_, t)

@@ -82,6 +82,7 @@ class Context:
     memory: Any = None
     stalls: dict[str, float] = field(default_factory=dict)
     edge_seen_x: float | None = None   # where rangefinder 2 last saw level ground (in nominal)
+    start: Sensors | None = None       # the sensors of the stage's first period (None: this is it)
 
     @property
     def v(self) -> Vehicle:
@@ -161,12 +162,25 @@ def counterweight(c: Context, sensors: Sensors) -> tuple[Task, Next]:
     return task, NEXT_STAGE if c.extension_settled("rear", v.extension_max, sensors) else STAY
 
 
+def front_level_bend(c: Context, sensors: Sensors) -> float:
+    """The bend that levels the front module while the wheels roll, from the middle module's pitch
+    on the stage's first period, not its pitch now: where the front cannot be levelled (its nose on
+    a pit's far rim, its wheels hanging in the pit) a bend that followed the middle's pitch turned
+    the middle instead, which raised the goal again; balanced on its middle wheels the vehicle
+    pitched from 2 to 79 deg nose down in 3 s and tipped over (dense course 0576de8a4b0a, the
+    ditch's counterweight). The held counterweight keeps the pitch now: on a 10 deg ramp its front,
+    levelled less from the first pitch, stood 5 deg nose up when a stop came, and the stop moved
+    5.06 cm instead of 4.59 (the limit is 5)."""
+    first = c.start if c.start is not None else sensors
+    return -first["incl_rear_pitch"]
+
+
 def counterweight_rolling_forward(c: Context, sensors: Sensors, speed: float = 0.0) -> tuple[Task, Next]:
     """The counterweight with the rear wheels held where they stand (they may stand just past a
     gap the vehicle has crossed): the front and middle wheels roll forward by the extension's
     rate, plus `speed`."""
     v, rate = c.v, max(sensors["ext_rear_rate"], 0.0) + speed
-    task = Task(wheels={"front": rate, "middle": rate, "rear": rate}, bend=-sensors["incl_rear_pitch"],
+    task = Task(wheels={"front": rate, "middle": rate, "rear": rate}, bend=front_level_bend(c, sensors),
                 bend_rate=c.settings.speeds["lift_rate"], ext_rear=v.extension_max)
     return task, ended(c.extension_settled("rear", v.extension_max, sensors))
 

@@ -646,6 +646,19 @@ def test_the_ditch_counterweight_keeps_the_rear_wheels_where_they_stand():
     assert all(speed == 0.0 for speed in task.wheels.values())
 
 
+@pytest.mark.parametrize("mode,name,obstacle", [(STEP_DESCENT, "descent_counterweight", DropObstacle(edge_x=3.0, depth=0.3))])
+def test_the_rolling_counterweight_levels_the_front_from_the_pitch_it_started_at(mode, name, obstacle):
+    # where the front cannot be levelled (its nose on a pit's far rim), a bend goal that followed
+    # the middle module's pitch turned the middle on instead: 2 to 79 deg nose down, tipped over
+    # (the ditch's counterweight holds the frame straight when pitched nose down: its own test)
+    stage = stage_of(mode, name)
+    first, now = sensors_of(pitch_deg=-2.0, bend_deg=-15.0), sensors_of(pitch_deg=-30.0, bend_deg=13.0)
+    context = Context(settings(), 1.0, 0.6, obstacle, None, {}, None, first)
+    context.memory = stage.memory(context, first)
+    task, _ = stage.run(context, now)
+    assert task.bend == pytest.approx(math.radians(2.0), abs=1e-9)
+
+
 @pytest.mark.parametrize("room", [0.0, 1.0], ids=["at the edge", "room to roll forward"])
 @pytest.mark.parametrize("pitch_deg,bend_deg", [(-15.0, 0.0), (-2.0, 2.0), (14.0, -14.0)],
                          ids=["nose down", "nearly level", "nose up"])
