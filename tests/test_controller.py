@@ -646,6 +646,15 @@ def test_the_ditch_counterweight_keeps_the_rear_wheels_where_they_stand():
     assert all(speed == 0.0 for speed in task.wheels.values())
 
 
+@pytest.mark.parametrize("pitch_deg,kept", [(-44.0, True), (-2.0, False), (10.0, False)])
+def test_the_stop_keeps_the_front_extended_when_pitched_nose_down(pitch_deg, kept):
+    # 4c072d5e314e: stopped 44 deg nose down on its front wheels, pulling the front in drew the
+    # middle 0.25 m forward over the edge and the vehicle tipped onto its nose
+    task, _ = run_stage(EMERGENCY_STOP, "retract", None, sensors_of(pitch_deg=pitch_deg, ext_front=EXT_MAX, ext_rear=EXT_MAX))
+    assert task.ext_front == (pytest.approx(EXT_MAX) if kept else 0.0)
+    assert task.ext_rear == 0.0
+
+
 @pytest.mark.parametrize("mode,name,obstacle", [(STEP_DESCENT, "descent_counterweight", DropObstacle(edge_x=3.0, depth=0.3))])
 def test_the_rolling_counterweight_levels_the_front_from_the_pitch_it_started_at(mode, name, obstacle):
     # where the front cannot be levelled (its nose on a pit's far rim), a bend goal that followed

@@ -55,8 +55,25 @@ def straighten(c: Context, sensors: Sensors):
     return task, ended(c.bend_settled(0.0, sensors))
 
 
+@dataclass
+class Retraction:
+    """What the retract stage keeps: the front extension it holds [m] (0: pulled in)."""
+    front: float
+
+
+def retraction(c: Context, sensors: Sensors) -> Retraction:
+    """Pitched nose down beyond the level tolerance the front wheels are the lower support (in a
+    pit or over a drop beyond the edge): pulling the front module in draws the middle and rear
+    ones towards them and over the edge (dense course 4c072d5e314e, stopped at 44 deg nose down:
+    the middle axle moved 0.25 m forward and the vehicle tipped over onto its nose). The front
+    extension is then kept."""
+    nose_down = sensors["incl_rear_pitch"] < -c.settings.tolerances["level"]
+    return Retraction(front=sensors["ext_front"] if nose_down else 0.0)
+
+
 def retract(c: Context, sensors: Sensors):
-    """Then the modules retract; the vehicle stays stopped. The frame is straight and stands on its
+    """Then the modules retract (the front one kept where the vehicle is pitched nose down); the
+    vehicle stays stopped. The frame is straight and stands on its
     front and rear wheels at least, so the bend regulator no longer swings the front module (what
     its gains are designed on, 9.1 kg m^2) but bridges between the two: with the middle wheels in
     the air (a stop at a ramp's foot, the middle axle raised by the climb) bending it moves the
@@ -67,11 +84,11 @@ def retract(c: Context, sensors: Sensors):
     rest_bend_gain (0.3) the loop keeps 51 deg there and 26 deg on the free front module; the
     load the integral holds is kept through the change."""
     return (Task(wheels=dict(HELD), wheels_from_measured=True, bend=0.0, bend_rate=c.settings.speeds["land_rate"],
-                 bend_gain=c.settings.emergency["rest_bend_gain"], bend_load_kept=True), STAY)
+                 bend_gain=c.settings.emergency["rest_bend_gain"], bend_load_kept=True, ext_front=c.memory.front), STAY)
 
 
 STAGES = (
     Stage(halt, memory=where_it_is),
     Stage(straighten, memory=where_it_is),
-    Stage(retract),
+    Stage(retract, memory=retraction),
 )
