@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from ..drives import Task
 from ..stage import (BRAKED, DITCH_CROSSING, EMERGENCY, NEXT_STAGE, NOMINAL, STAY, Context, Sensors, Stage, Switch,
                      counterweight, ended)
-from .selection import classify
+from .selection import classify, hit_from_front_wheels
 
 
 @dataclass
@@ -142,13 +142,12 @@ def front_at_edge(c: Context, sensors: Sensors) -> bool:
     hold = o.front_hold
     if hold.at_edge or not e2.hit:
         return hold.at_edge
-    # the hit from the front wheels' contact (selection.track_terrain's): level, or deeper than a
+    # the hit from the front wheels' contact: level, or deeper than a
     # wheel radius below them and steeper than a ramp the vehicle drives down (drivable_ahead's
     # test), a ditch by Fig. 3's test (its far wall in rangefinder 1's view, the width from this
     # edge or the rims). Onto a drop or a wide trench's floor the front rolls on: held there, the
     # stage never ended (b0258bad87f0: a 0.25 m deep, 1.46 m wide trench 1 m past the step).
-    reach, pitch = c.front_length(sensors), sensors["incl_front_pitch"]
-    dx, dz = e2.x - reach * math.cos(pitch), e2.H - reach * math.sin(pitch)
+    dx, dz = hit_from_front_wheels(c.settings, sensors, e2)
     front_axle = c.front_axle_x(sensors)
     if not hold.deep and abs(dz) <= th["ground"]:
         hold.edge_x = c.middle_x + e2.x

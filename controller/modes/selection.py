@@ -47,8 +47,7 @@ def track_terrain(settings: Settings, selection: Selection, middle_x: float, sen
     front_x = middle_x + reach * math.cos(sensors["incl_front_pitch"])
     while terrain and terrain[0][0] < front_x:
         terrain.pop(0)
-    selection.hit_from_front = None if not e2.hit else (
-        e2.x - reach * math.cos(sensors["incl_front_pitch"]), e2.H - reach * math.sin(sensors["incl_front_pitch"]))
+    selection.hit_from_front = hit_from_front_wheels(settings, sensors, e2) if e2.hit else None
     if not e2.hit:
         return
     if abs(e2.H) <= settings.thresholds["ground"]:   # kept in every mode: a drop can follow a maneuver
@@ -56,6 +55,14 @@ def track_terrain(settings: Settings, selection: Selection, middle_x: float, sen
     point = (middle_x + e2.x, selection.height + e2.H)
     if not terrain or math.hypot(point[0] - terrain[-1][0], point[1] - terrain[-1][1]) >= spacing:
         terrain.append(point)
+
+
+def hit_from_front_wheels(settings: Settings, sensors: Sensors, e2: Estimate) -> tuple[float, float]:
+    """Rangefinder 2's hit point from the front wheels: dx ahead of their axle, dz above the ground
+    under them (e2 is counted from the middle axle and the ground under its wheels; the front
+    module reaches ahead of them by its length at its pitch)."""
+    reach, pitch = settings.vehicle.axle_spacing + sensors["ext_front"], sensors["incl_front_pitch"]
+    return e2.x - reach * math.cos(pitch), e2.H - reach * math.sin(pitch)
 
 
 def drivable_ahead(settings: Settings, selection: Selection) -> bool:
