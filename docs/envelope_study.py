@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from interface.scenario import obstacle_end, scenario_from_dict
 from interface.vehicle import TIPPING_MARGIN, tipping_pitch
@@ -34,6 +34,9 @@ EXT_KP, EXT_KD = 20000.0, 1500.0
 WHEEL_K, WHEEL_KI, WHEEL_I_MAX = 7.0, 40.0, 60.0
 TOUCH = 40.0             # N: a wheel pair carries load
 VERBOSE = False          # trace every stage switch (--verbose)
+# how far past a step's wall the middle axle is set down when the front cannot go further (the
+# corner behind the wheel's contact pushes it onto the top)
+MIDDLE_PAST_WALL = 0.03
 
 
 @dataclass
@@ -52,6 +55,9 @@ class Stage:
     targets: Callable[[dict, dict], Targets]      # (outputs now, outputs when the stage began)
     done: Callable[[dict, dict], bool]
     limit: float = 20.0                           # s
+    # what must hold while the stage runs (a wheel pair still on the level it stands on): the
+    # reason the maneuver failed when it does not, None while it holds
+    guard: Callable[[dict], str | None] | None = None
 
 
 @dataclass
@@ -72,6 +78,7 @@ class Rig:
                                             "terrain": {"friction": friction, "obstacles": obstacles}})
         self.vehicle = self.scenario.params["vehicle"]
         self.r = self.vehicle["wheel_radius"]
+        self.friction = friction
         self.plant = Plant(self.scenario)
         self.out = self.plant.outputs()
         self.max_pitch = 0.0
@@ -119,6 +126,9 @@ class Rig:
                         return self._outcome(False, stage.name)
                     if abs(self.out["pitch"]) > math.radians(80) or abs(self.out["roll"]) > math.radians(30):
                         return self._outcome(False, f"{stage.name} (tipped over)")
+                    broken = stage.guard(self.out) if stage.guard else None
+                    if broken:
+                        return self._outcome(False, f"{stage.name} ({broken})")
                     self.step(stage.targets(self.out, entry))
                     if self.verbose and round(self.plant.time / DT) % 100 == 0:
                         self.trace(f"  ({stage.name})")
@@ -301,6 +311,100 @@ def ditch_stages(rig: Rig, edge: float, width: float) -> list[Stage]:
     ]
 
 
+def step_then_drop_stages(rig: Rig, wall: float, height: float, edge: float, depth: float) -> list[Stage]:
+    """A step of `height` at `wall` and a drop of `depth` at `edge` closer than the sequences one
+    after the other need (a plateau shorter than about 1.5 m): overlapped. The climb's first half
+    as climb_stages, but the front wheels stop at the drop's edge and the middle is pulled onto the
+    top by retracting the front; with the rear still below the step, the front goes over the drop's
+    edge held level and is lowered onto the lower ground, extended only as far as the rear's
+    horizontal lever (shorter with the rear below) keeps the centre of mass behind the middle
+    wheels; the rear is lifted onto the top about the middle axle with the front on the lower
+    ground; then the middle is carried over the drop hanging between front and rear, as in
+    descent_stages."""
+    r, w = rig.r, CRUISE / rig.r
+    spacing = rig.vehicle["axle_spacing"]
+    top = height
+    up = moving("bend_angle", math.radians(85), 0.15, rig)
+    quick_up = moving("bend_angle", math.radians(85), 0.3, rig)   # braked, the front wheels creep
+    down = moving("bend_angle", math.radians(-85), 0.2, rig)
+    held = lambda o, e: e["bend_angle"]  # noqa: E731
+    stop_front = edge - 0.02                     # front wheel centre: still on the top
+
+    def carry_middle(o, e):
+        at_edge = o["x_front"] >= stop_front - 0.03
+        return Targets(bend=e["bend_angle"], ext_front=0.0 if at_edge else 0.2, ext_rear=0.2,
+                       wheels=(0.0 if at_edge else w, None, w))
+
+    def front_lever_limit(o) -> float:
+        """Front extension that keeps the front axle's horizontal lever about the middle wheels
+        short of the rear axle's (the three equal masses at the axles) by 5 cm."""
+        rear_lever = o["x"] - o["x_rear"]
+        angle = o["pitch"] + o["bend_angle"]
+        return max(0.0, min(0.2, (rear_lever - 0.05) / max(math.cos(angle), 0.2) - spacing))
+
+    def lower_front(o, e):
+        return Targets(bend=down(o, e), ext_front=front_lever_limit(o), ext_rear=0.2, wheels=(None, 0.0, 0.0))
+
+    # a braked wheel stands on the drop's corner while the contact's normal is within the
+    # friction cone of the vertical: its centre at most r sin(atan mu) past the edge
+    corner = r * math.sin(math.atan(rig.friction))
+
+    def on_top(key: str, what: str):
+        return lambda o: f"the {what} wheels ran off the drop's edge" if o[key] > edge + corner else None
+    front_on_top, middle_on_top = on_top("x_front", "front"), on_top("x", "middle")
+    climb = [replace(stage, guard=front_on_top) if stage.name in ("set the front down", "lift the middle") else stage
+             for stage in climb_stages(rig, wall, height)[:6]]   # approach .. lift the middle
+    stages = climb + [
+        Stage("carry the middle over", carry_middle, lambda o, e: o["x"] >= wall + MIDDLE_PAST_WALL, 20.0),
+        Stage("set the middle down", lambda o, e: Targets(bend=quick_up(o, e), ext_front=e["ext_front"], ext_rear=0.2,
+                                                           wheels=(0.0, None, None)),
+              lambda o, e: loaded(o, 1), 10.0),
+        # the rear still below the step: the front held level (its absolute angle 0), retracted
+        Stage("front over the drop's edge", lambda o, e: Targets(bend=-o["pitch"], ext_front=0.0, ext_rear=0.2,
+                                                                  wheels=(None, w, w)),
+              # (the rear module's body meets the step's corner with the rear axle 0.24 m short of it)
+              lambda o, e: o["x"] >= edge - 0.28 or o["x_rear"] >= wall - r - 0.05, 20.0),
+        Stage("lower the front", lower_front,
+              lambda o, e: loaded(o, 0) and rig.front_z(o) < top - depth + r + 0.05, 15.0),
+        # the rear lifted about the middle axle needs the front's lever (on the lower ground) longer
+        # than the rear's: the rear retracted as far as that needs, the front extended by as much so
+        # that it keeps its place when the middle moves back (the rear wheels stand at the wall)
+        Stage("retract the rear", lambda o, e: Targets(bend=held(o, e), ext_rear=0.0,
+                                                        ext_front=min(0.2, e["ext_front"] + e["ext_rear"] - o["ext_rear"]),
+                                                        wheels=(0.0, 0.0, None)),
+              lambda o, e: o["ext_rear"] < 0.01 or o["x_front"] - o["x"] >= o["x"] - o["x_rear"] + 0.05, 10.0),
+        Stage("rear to the wall", lambda o, e: Targets(bend=held(o, e), ext_front=e["ext_front"], ext_rear=e["ext_rear"],
+                                                        wheels=(w, w, None)),
+              lambda o, e: o["x_rear"] >= wall - r - 0.05, 20.0),
+        Stage("lift the rear", lambda o, e: Targets(bend=up(o, e), ext_front=e["ext_front"], ext_rear=e["ext_rear"],
+                                                     wheels=(w / 2, None, None)),
+              lambda o, e: rig.rear_z(o) - r > top + 0.04, 20.0),
+        # in the air the rear is pulled in: over the top sooner, the middle short of the drop's edge
+        Stage("carry the rear over", lambda o, e: Targets(bend=held(o, e), ext_front=e["ext_front"], ext_rear=0.0,
+                                                           wheels=(w, w, None)),
+              lambda o, e: o["x_rear"] >= wall + 0.06, 20.0),
+        Stage("set the rear down", lambda o, e: Targets(bend=down(o, e), ext_front=e["ext_front"], ext_rear=0.0,
+                                                         wheels=(0.0, 0.0, None)),
+              lambda o, e: loaded(o, 2), 10.0),
+        # front on the lower ground, rear on the top: the middle hangs between them (descent_stages)
+        Stage("carry the middle over the drop", lambda o, e: Targets(bend=held(o, e), ext_front=0.2, ext_rear=0.0,
+                                                                      wheels=(w, None, w)),
+              lambda o, e: o["x"] >= edge + 0.25, 20.0),
+        Stage("lower the middle", lambda o, e: Targets(bend=moving("bend_angle", math.radians(85), 0.12, rig)(o, e),
+                                                        ext_front=0.2, ext_rear=0.0, wheels=(None, None, 0.0)),
+              lambda o, e: loaded(o, 1), 15.0),
+        Stage("roll the rear off", lambda o, e: Targets(bend=None, ext_front=0.2, ext_rear=0.0, wheels=(w, w, w)),
+              lambda o, e: o["x_rear"] >= edge + r and loaded(o, 2), 30.0),
+        Stage("level out", lambda o, e: Targets(bend=moving("bend_angle", 0.0, 0.3, rig)(o, e), ext_front=0.0,
+                                                 ext_rear=0.0, wheels=(0.0, 0.0, 0.0)),
+              lambda o, e: abs(o["bend_angle"]) < 0.03 and all(loaded(o, a) for a in range(3)), 15.0),
+    ]
+    guards = {"carry the middle over": front_on_top, "set the middle down": front_on_top}
+    guards.update(dict.fromkeys(("front over the drop's edge", "lower the front", "retract the rear", "rear to the wall",
+                                 "lift the rear", "carry the rear over", "set the rear down"), middle_on_top))
+    return [replace(stage, guard=guards[stage.name]) if stage.name in guards else stage for stage in stages]
+
+
 def trial(obstacles: list[dict], stages_of: Callable[[Rig], list[Stage]], friction: float) -> Outcome:
     last = obstacles[-1]
     rig = Rig(obstacles, friction, goal_x=obstacle_end(last) + 3.0)
@@ -356,10 +460,20 @@ def cases(friction: float) -> list[tuple[str, str, list[dict], Callable[[Rig], l
     found.append(("spacing", "ditch 0.50 m, drop 0.35 m 1.2 m later",
                   [{"type": "ditch", "x": X, "depth": 0.6, "width": 0.5}, {"type": "descent", "x": X + 1.7, "depth": 0.35}],
                   lambda rig: ditch_stages(rig, X, 0.5) + descent_stages(rig, X + 1.7, 0.35)))
+    for h, gap in OVERLAP_CASES:
+        found.append(("overlap", f"step {h:.2f} m, drop {h:.2f} m {gap} m past its top edge, overlapped",
+                      [{"type": "step", "x": X, "height": h}, {"type": "descent", "x": X + gap, "depth": h}],
+                      lambda rig, h=h, gap=gap: step_then_drop_stages(rig, X, h, X + gap, h)))
+    for h, gap in SEQUENTIAL_CASES:
+        found.append(("overlap", f"step {h:.2f} m, drop {h:.2f} m {gap} m past its top edge, one after the other",
+                      [{"type": "step", "x": X, "height": h}, {"type": "descent", "x": X + gap, "depth": h}],
+                      lambda rig, h=h, gap=gap: climb_stages(rig, X, h) + descent_stages(rig, X + gap, h)))
     return found
 
 
 HOLD_DRIFT: dict[str, dict] = {}
+SEQUENTIAL_CASES = [(0.25, 1.0), (0.25, 1.2), (0.25, 1.5)]
+OVERLAP_CASES = [(0.25, 0.5), (0.25, 0.6), (0.25, 0.65), (0.25, 0.7), (0.25, 0.8), (0.25, 1.0), (0.25, 1.2)]
 
 
 def main() -> int:
