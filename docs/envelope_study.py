@@ -311,7 +311,8 @@ def ditch_stages(rig: Rig, edge: float, width: float) -> list[Stage]:
     ]
 
 
-def step_then_drop_stages(rig: Rig, wall: float, height: float, edge: float, depth: float) -> list[Stage]:
+def step_then_drop_stages(rig: Rig, wall: float, height: float, edge: float, depth: float,
+                          rear_first: bool = False) -> list[Stage]:
     """A step of `height` at `wall` and a drop of `depth` at `edge` closer than the sequences one
     after the other need (a plateau shorter than about 1.5 m): overlapped. The climb's first half
     as climb_stages, but the front wheels stop at the drop's edge and the middle is pulled onto the
@@ -320,7 +321,8 @@ def step_then_drop_stages(rig: Rig, wall: float, height: float, edge: float, dep
     horizontal lever (shorter with the rear below) keeps the centre of mass behind the middle
     wheels; the rear is lifted onto the top about the middle axle with the front on the lower
     ground; then the middle is carried over the drop hanging between front and rear, as in
-    descent_stages."""
+    descent_stages. `rear_first`: the rear is lifted onto the top while the front still stands
+    there, both outer modules retracted, and the front lowered after it (a longer plateau)."""
     r, w = rig.r, CRUISE / rig.r
     spacing = rig.vehicle["axle_spacing"]
     top = height
@@ -354,18 +356,24 @@ def step_then_drop_stages(rig: Rig, wall: float, height: float, edge: float, dep
     front_on_top, middle_on_top = on_top("x_front", "front"), on_top("x", "middle")
     climb = [replace(stage, guard=front_on_top) if stage.name in ("set the front down", "lift the middle") else stage
              for stage in climb_stages(rig, wall, height)[:6]]   # approach .. lift the middle
-    stages = climb + [
+    head = climb + [
         Stage("carry the middle over", carry_middle, lambda o, e: o["x"] >= wall + MIDDLE_PAST_WALL, 20.0),
         Stage("set the middle down", lambda o, e: Targets(bend=quick_up(o, e), ext_front=e["ext_front"], ext_rear=0.2,
                                                            wheels=(0.0, None, None)),
               lambda o, e: loaded(o, 1), 10.0),
-        # the rear still below the step: the front held level (its absolute angle 0), retracted
-        Stage("front over the drop's edge", lambda o, e: Targets(bend=-o["pitch"], ext_front=0.0, ext_rear=0.2,
+    ]
+    rear_ext = 0.0 if rear_first else 0.2       # on the top a rear pushed out would leave it backwards
+    front_down = [
+        # the front held level (its absolute angle 0), retracted, over the drop's edge
+        Stage("front over the drop's edge", lambda o, e: Targets(bend=-o["pitch"], ext_front=0.0, ext_rear=rear_ext,
                                                                   wheels=(None, w, w)),
-              # (the rear module's body meets the step's corner with the rear axle 0.24 m short of it)
-              lambda o, e: o["x"] >= edge - 0.28 or o["x_rear"] >= wall - r - 0.05, 20.0),
-        Stage("lower the front", lower_front,
+              # (the rear still below: its module's body meets the step's corner with the rear
+              # axle 0.24 m short of the wall)
+              lambda o, e: o["x"] >= edge - 0.28 or (not rear_first and o["x_rear"] >= wall - r - 0.05), 20.0),
+        Stage("lower the front", lambda o, e: replace(lower_front(o, e), ext_rear=rear_ext),
               lambda o, e: loaded(o, 0) and rig.front_z(o) < top - depth + r + 0.05, 15.0),
+    ]
+    rear_up = [
         # the rear lifted about the middle axle needs the front's lever (on the lower ground) longer
         # than the rear's: the rear retracted as far as that needs, the front extended by as much so
         # that it keeps its place when the middle moves back (the rear wheels stand at the wall)
@@ -386,6 +394,31 @@ def step_then_drop_stages(rig: Rig, wall: float, height: float, edge: float, dep
         Stage("set the rear down", lambda o, e: Targets(bend=down(o, e), ext_front=e["ext_front"], ext_rear=0.0,
                                                          wheels=(0.0, 0.0, None)),
               lambda o, e: loaded(o, 2), 10.0),
+    ]
+    # the rear onto the top with the front still on it, both retracted (the front's lever on the
+    # same level is its whole length: no need for the rear's to be shorter)
+    rear_up_first = [
+        Stage("retract the rear, front on the top", lambda o, e: Targets(bend=held(o, e), ext_front=e["ext_front"],
+                                                                          ext_rear=0.0, wheels=(0.0, 0.0, None)),
+              lambda o, e: o["ext_rear"] < 0.01, 10.0),
+        Stage("retract the front", lambda o, e: Targets(bend=held(o, e), ext_front=0.0, ext_rear=0.0,
+                                                         wheels=(None, 0.0, None)),
+              lambda o, e: o["ext_front"] < 0.01, 10.0),
+        Stage("rear to the wall, front on the top", lambda o, e: Targets(
+            bend=held(o, e), ext_front=0.0, ext_rear=0.0,
+            wheels=(0.0 if o["x_front"] >= stop_front else w, w, None)),
+              lambda o, e: o["x_rear"] >= wall - r - 0.05, 20.0),
+        Stage("lift the rear, front on the top", lambda o, e: Targets(bend=up(o, e), ext_front=0.0, ext_rear=0.0,
+                                                                       wheels=(0.0, None, None)),
+              lambda o, e: rig.rear_z(o) - r > top + 0.04, 20.0),
+        Stage("carry the rear over, front on the top", lambda o, e: Targets(bend=held(o, e), ext_front=0.0,
+                                                                             ext_rear=0.0, wheels=(w, w, None)),
+              lambda o, e: o["x_rear"] >= wall + 0.06, 20.0),
+        Stage("set the rear down, front on the top", lambda o, e: Targets(bend=down(o, e), ext_front=0.0,
+                                                                           ext_rear=0.0, wheels=(0.0, 0.0, None)),
+              lambda o, e: loaded(o, 2), 10.0),
+    ]
+    tail = [
         # front on the lower ground, rear on the top: the middle hangs between them (descent_stages)
         Stage("carry the middle over the drop", lambda o, e: Targets(bend=held(o, e), ext_front=0.2, ext_rear=0.0,
                                                                       wheels=(w, None, w)),
@@ -399,7 +432,9 @@ def step_then_drop_stages(rig: Rig, wall: float, height: float, edge: float, dep
                                                  ext_rear=0.0, wheels=(0.0, 0.0, 0.0)),
               lambda o, e: abs(o["bend_angle"]) < 0.03 and all(loaded(o, a) for a in range(3)), 15.0),
     ]
+    stages = head + (rear_up_first + front_down if rear_first else front_down + rear_up) + tail
     guards = {"carry the middle over": front_on_top, "set the middle down": front_on_top}
+    guards.update({stage.name: front_on_top for stage in rear_up_first})
     guards.update(dict.fromkeys(("front over the drop's edge", "lower the front", "retract the rear", "rear to the wall",
                                  "lift the rear", "carry the rear over", "set the rear down"), middle_on_top))
     return [replace(stage, guard=guards[stage.name]) if stage.name in guards else stage for stage in stages]
@@ -464,6 +499,10 @@ def cases(friction: float) -> list[tuple[str, str, list[dict], Callable[[Rig], l
         found.append(("overlap", f"step {h:.2f} m, drop {h:.2f} m {gap} m past its top edge, overlapped",
                       [{"type": "step", "x": X, "height": h}, {"type": "descent", "x": X + gap, "depth": h}],
                       lambda rig, h=h, gap=gap: step_then_drop_stages(rig, X, h, X + gap, h)))
+    for h, gap in REAR_FIRST_CASES:
+        found.append(("overlap", f"step {h:.2f} m, drop {h:.2f} m {gap} m past its top edge, rear up first",
+                      [{"type": "step", "x": X, "height": h}, {"type": "descent", "x": X + gap, "depth": h}],
+                      lambda rig, h=h, gap=gap: step_then_drop_stages(rig, X, h, X + gap, h, rear_first=True)))
     for h, gap in SEQUENTIAL_CASES:
         found.append(("overlap", f"step {h:.2f} m, drop {h:.2f} m {gap} m past its top edge, one after the other",
                       [{"type": "step", "x": X, "height": h}, {"type": "descent", "x": X + gap, "depth": h}],
@@ -472,8 +511,10 @@ def cases(friction: float) -> list[tuple[str, str, list[dict], Callable[[Rig], l
 
 
 HOLD_DRIFT: dict[str, dict] = {}
+REAR_FIRST_CASES = [(0.25, 1.1), (0.25, 1.2), (0.25, 1.3), (0.25, 1.5), (0.40, 0.9), (0.40, 1.1), (0.40, 1.3)]
 SEQUENTIAL_CASES = [(0.25, 1.0), (0.25, 1.2), (0.25, 1.5)]
-OVERLAP_CASES = [(0.25, 0.5), (0.25, 0.6), (0.25, 0.65), (0.25, 0.7), (0.25, 0.8), (0.25, 1.0), (0.25, 1.2)]
+OVERLAP_CASES = [(0.25, 0.5), (0.25, 0.6), (0.25, 0.65), (0.25, 0.7), (0.25, 0.8), (0.25, 1.0), (0.25, 1.1), (0.25, 1.2),
+                 (0.40, 0.7), (0.40, 0.8), (0.40, 0.9)]
 
 
 def main() -> int:
