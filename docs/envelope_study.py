@@ -37,6 +37,9 @@ VERBOSE = False          # trace every stage switch (--verbose)
 # how far past a step's wall the middle axle is set down when the front cannot go further (the
 # corner behind the wheel's contact pushes it onto the top)
 MIDDLE_PAST_WALL = 0.03
+# how much longer one outer module's horizontal lever about the middle wheels is kept than the
+# other's when the vehicle stands on the middle wheels and that one (step_then_drop_stages)
+LEVER_MARGIN = 0.05
 
 
 @dataclass
@@ -339,10 +342,10 @@ def step_then_drop_stages(rig: Rig, wall: float, height: float, edge: float, dep
 
     def front_lever_limit(o) -> float:
         """Front extension that keeps the front axle's horizontal lever about the middle wheels
-        short of the rear axle's (the three equal masses at the axles) by 5 cm."""
+        short of the rear axle's (the three equal masses at the axles) by LEVER_MARGIN."""
         rear_lever = o["x"] - o["x_rear"]
         angle = o["pitch"] + o["bend_angle"]
-        return max(0.0, min(0.2, (rear_lever - 0.05) / max(math.cos(angle), 0.2) - spacing))
+        return max(0.0, min(0.2, (rear_lever - LEVER_MARGIN) / max(math.cos(angle), 0.2) - spacing))
 
     def lower_front(o, e):
         return Targets(bend=down(o, e), ext_front=front_lever_limit(o), ext_rear=0.2, wheels=(None, 0.0, 0.0))
@@ -380,7 +383,7 @@ def step_then_drop_stages(rig: Rig, wall: float, height: float, edge: float, dep
         Stage("retract the rear", lambda o, e: Targets(bend=held(o, e), ext_rear=0.0,
                                                         ext_front=min(0.2, e["ext_front"] + e["ext_rear"] - o["ext_rear"]),
                                                         wheels=(0.0, 0.0, None)),
-              lambda o, e: o["ext_rear"] < 0.01 or o["x_front"] - o["x"] >= o["x"] - o["x_rear"] + 0.05, 10.0),
+              lambda o, e: o["ext_rear"] < 0.01 or o["x_front"] - o["x"] >= o["x"] - o["x_rear"] + LEVER_MARGIN, 10.0),
         Stage("rear to the wall", lambda o, e: Targets(bend=held(o, e), ext_front=e["ext_front"], ext_rear=e["ext_rear"],
                                                         wheels=(w, w, None)),
               lambda o, e: o["x_rear"] >= wall - r - 0.05, 20.0),
