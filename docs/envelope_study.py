@@ -355,7 +355,7 @@ def step_then_drop_stages(rig: Rig, wall: float, height: float, edge: float, dep
     corner = r * math.sin(math.atan(rig.friction))
 
     def on_top(key: str, what: str):
-        return lambda o: f"the {what} wheels ran off the drop's edge" if o[key] > edge + corner else None
+        return lambda o: f"the {what} wheels ran off the edge" if o[key] > edge + corner else None
     front_on_top, middle_on_top = on_top("x_front", "front"), on_top("x", "middle")
     climb = [replace(stage, guard=front_on_top) if stage.name in ("set the front down", "lift the middle") else stage
              for stage in climb_stages(rig, wall, height)[:6]]   # approach .. lift the middle
@@ -443,6 +443,60 @@ def step_then_drop_stages(rig: Rig, wall: float, height: float, edge: float, dep
     return [replace(stage, guard=guards[stage.name]) if stage.name in guards else stage for stage in stages]
 
 
+def step_then_ditch_stages(rig: Rig, wall: float, height: float, ditch: float, width: float) -> list[Stage]:
+    """A step of `height` at `wall` and a ditch `width` wide at `ditch` on its top, closer than the
+    sequences one after the other need: step_then_drop_stages's first half with the front wheels
+    stopped at the ditch's near edge; with the rear still below, the front held level and extended
+    across the ditch as far as the lever rule lets it, set down on the far side; the rear lifted
+    onto the top as there, the middle wheels held while it stands on them; then ditch_stages's
+    second half (the middle carried over hanging, then the rear), the rear retracted throughout."""
+    r, w = rig.r, CRUISE / rig.r
+    far = ditch + width
+    corner = r * math.sin(math.atan(rig.friction))
+    drop = {stage.name: stage for stage in step_then_drop_stages(rig, wall, height, ditch, 0.0)}
+    held = lambda o, e: e["bend_angle"]  # noqa: E731
+    near_side = lambda o: "the middle wheels ran into the ditch" if o["x"] > ditch + corner else None  # noqa: E731
+    on_top = lambda o: ("the rear wheels left the top" if not wall < o["x_rear"] < ditch + corner  # noqa: E731
+                        else None)
+    lever = drop["lower the front"].targets   # its ext_front: the lever rule
+
+    def across(o, e):
+        return Targets(bend=-o["pitch"], ext_front=lever(o, e).ext_front, ext_rear=0.2, wheels=(None, 0.0, 0.0))
+    names = [stage.name for stage in step_then_drop_stages(rig, wall, height, ditch, 0.0)]
+    head = [drop[n] for n in names[:names.index("set the middle down") + 1]]
+    rear_up = [replace(drop[n], guard=near_side) for n in
+               ("retract the rear", "rear to the wall", "lift the rear", "carry the rear over", "set the rear down")]
+    # the front on the far side stands no lower than the middle: nothing stops the vehicle rolling
+    # back while it stands on the middle wheels, so those are held while the rear is lifted
+    lift = rear_up[2]
+    rear_up[2] = replace(lift, targets=lambda o, e, t=lift.targets: replace(t(o, e), wheels=(0.0, 0.0, None)))
+    return head + [
+        Stage("middle to the ditch's edge", lambda o, e: Targets(bend=-o["pitch"], ext_front=0.0, ext_rear=0.2,
+                                                                  wheels=(None, w, w)),
+              lambda o, e: o["x"] >= ditch - 0.08 or o["x_rear"] >= wall - r - 0.05, 20.0, near_side),
+        Stage("front across the ditch", across, lambda o, e: o["x_front"] >= far + 0.01, 10.0, near_side),
+        Stage("set the front down beyond", lambda o, e: Targets(bend=moving("bend_angle", math.radians(-85), 0.1, rig)(o, e),
+                                                                 ext_front=e["ext_front"], ext_rear=0.2,
+                                                                 wheels=(0.0, 0.0, 0.0)),
+              lambda o, e: loaded(o, 0), 10.0, near_side),
+    ] + rear_up + [
+        # (the rear is not pushed out here: on the top just past the wall it would leave it backwards)
+        Stage("carry the middle over the ditch", lambda o, e: Targets(bend=held(o, e), ext_front=e["ext_front"],
+                                                                       ext_rear=0.0, wheels=(w, None, w)),
+              lambda o, e: o["x"] >= far + 0.1, 20.0, on_top),
+        Stage("retract the rear", lambda o, e: Targets(bend=held(o, e), ext_front=e["ext_front"], ext_rear=0.0,
+                                                        wheels=(0.0, 0.0, None)),
+              lambda o, e: o["ext_rear"] < 0.02, 10.0),
+        Stage("carry the rear over the ditch", lambda o, e: Targets(bend=held(o, e), ext_front=e["ext_front"],
+                                                                     ext_rear=0.0, wheels=(w, w, None)),
+              lambda o, e: o["x_rear"] >= far + 0.1, 20.0),
+        Stage("level out", lambda o, e: Targets(bend=moving("bend_angle", 0.0, 0.3, rig)(o, e), ext_front=0.0,
+                                                 ext_rear=0.0, wheels=(0.0, 0.0, 0.0)),
+              lambda o, e: abs(o["bend_angle"]) < 0.03 and all(loaded(o, a) for a in range(3))
+              and o["ext_front"] < 0.02, 15.0),
+    ]
+
+
 def trial(obstacles: list[dict], stages_of: Callable[[Rig], list[Stage]], friction: float) -> Outcome:
     last = obstacles[-1]
     rig = Rig(obstacles, friction, goal_x=obstacle_end(last) + 3.0)
@@ -506,6 +560,10 @@ def cases(friction: float) -> list[tuple[str, str, list[dict], Callable[[Rig], l
         found.append(("overlap", f"step {h:.2f} m, drop {h:.2f} m {gap} m past its top edge, rear up first",
                       [{"type": "step", "x": X, "height": h}, {"type": "descent", "x": X + gap, "depth": h}],
                       lambda rig, h=h, gap=gap: step_then_drop_stages(rig, X, h, X + gap, h, rear_first=True)))
+    for h, gap, width in DITCH_CASES:
+        found.append(("overlap", f"step {h:.2f} m, ditch {width} m x 0.5 m {gap} m past its top edge, overlapped",
+                      [{"type": "step", "x": X, "height": h}, {"type": "ditch", "x": X + gap, "depth": 0.5, "width": width}],
+                      lambda rig, h=h, gap=gap, width=width: step_then_ditch_stages(rig, X, h, X + gap, width)))
     for h, gap in SEQUENTIAL_CASES:
         found.append(("overlap", f"step {h:.2f} m, drop {h:.2f} m {gap} m past its top edge, one after the other",
                       [{"type": "step", "x": X, "height": h}, {"type": "descent", "x": X + gap, "depth": h}],
@@ -515,6 +573,7 @@ def cases(friction: float) -> list[tuple[str, str, list[dict], Callable[[Rig], l
 
 HOLD_DRIFT: dict[str, dict] = {}
 REAR_FIRST_CASES = [(0.25, 1.1), (0.25, 1.2), (0.25, 1.3), (0.25, 1.5), (0.40, 0.9), (0.40, 1.1), (0.40, 1.3)]
+DITCH_CASES = [(0.25, 0.6, 0.4), (0.25, 0.65, 0.4), (0.25, 0.8, 0.4), (0.25, 0.65, 0.5), (0.25, 0.7, 0.5), (0.25, 0.8, 0.5)]
 SEQUENTIAL_CASES = [(0.25, 1.0), (0.25, 1.2), (0.25, 1.5)]
 OVERLAP_CASES = [(0.25, 0.5), (0.25, 0.6), (0.25, 0.65), (0.25, 0.7), (0.25, 0.8), (0.25, 1.0), (0.25, 1.1), (0.25, 1.2),
                  (0.40, 0.7), (0.40, 0.8), (0.40, 0.9)]
