@@ -497,6 +497,58 @@ def step_then_ditch_stages(rig: Rig, wall: float, height: float, ditch: float, w
     ]
 
 
+def two_steps_stages(rig: Rig, wall: float, height: float, wall2: float, height2: float) -> list[Stage]:
+    """Two steps closer than the sequences one after the other need, overlapped: the first step's
+    front and middle as step_then_drop_stages (the front wheels stopped at the second wall); with
+    the rear still below, the front raised, extended by the lever rule and set down on the second
+    step; the rear lifted onto the first step (the middle wheels held); then climb_stages's second
+    half on the second step."""
+    r, w = rig.r, CRUISE / rig.r
+    corner = r * math.sin(math.atan(rig.friction))
+    first = step_then_drop_stages(rig, wall, height, wall2 - r - 0.01, 0.0)
+    drop = {stage.name: stage for stage in first}
+    names = [stage.name for stage in first]
+    head = [drop[n] for n in names[:names.index("set the middle down") + 1]]
+    lever = drop["lower the front"].targets
+    lift = math.asin(min(0.97, (height2 + 0.10) / 0.6))    # absolute angles of the front
+    reach = math.asin(min(0.97, (height2 + 0.06) / 0.8))
+    nose = rig.vehicle["module_length"] / 2 + 0.01
+    body_reach = rig.vehicle["module_length"] / 2 + 0.04
+    clear_of_wall2 = lambda o: ("the middle's nose at the second wall" if o["x"] > wall2 - nose  # noqa: E731
+                                else None)
+    over = lambda o: "the front wheels short of the second step" if o["x_front"] < wall2 + r else None  # noqa: E731
+
+    def raised(o, e, angle):
+        return Targets(bend=angle - o["pitch"], ext_front=lever(o, e).ext_front, ext_rear=0.2, wheels=(None, 0.0, 0.0))
+    rear_up = [replace(drop[n], guard=clear_of_wall2) for n in
+               ("retract the rear", "rear to the wall", "lift the rear", "carry the rear over", "set the rear down")]
+    hold = rear_up[2]
+    rear_up[2] = replace(hold, targets=lambda o, e, t=hold.targets: replace(t(o, e), wheels=(0.0, 0.0, None)))
+    second = climb_stages(rig, wall2, height2, base=height)
+    # climb_stages keeps the rear pushed out until the middle is up: on the first step just past
+    # its wall that would push the rear off it backwards
+    pushed_out = ("lift the middle", "carry the middle over", "set the middle down")
+    on_first = lambda o: "the rear wheels left the first step" if o["x_rear"] < wall else None  # noqa: E731
+    return head + [
+        Stage("raise the front over the second step", lambda o, e: Targets(
+            bend=ramp_to(e["bend_angle"], lift - o["pitch"], 0.6, rig.plant.time - e["_start"]), ext_front=0.0,
+            ext_rear=0.2, wheels=(0.0, 0.0, 0.0)),
+              lambda o, e: o["pitch"] + o["bend_angle"] > lift - 0.06, 10.0),
+        Stage("extend the front over it", lambda o, e: raised(o, e, lift),
+              lambda o, e: o["ext_front"] > min(0.18, lever(o, e).ext_front - 0.01), 10.0),
+        Stage("reach over the second step", lambda o, e: replace(
+            raised(o, e, ramp_to(lift, reach, 0.3, rig.plant.time - e["_start"])), wheels=(None, w, w)),
+              lambda o, e: o["x_front"] >= wall2 + r + 0.15 or (o["x"] >= wall2 - body_reach
+                                                                and o["x_front"] >= wall2 + r + 0.03)
+              or o["x_rear"] >= wall - r - 0.05, 20.0, clear_of_wall2),
+        Stage("set the front down on the second step", lambda o, e: Targets(
+            bend=moving("bend_angle", math.radians(-85), 0.15, rig)(o, e), ext_front=e["ext_front"], ext_rear=0.2,
+            wheels=(0.0, 0.0, 0.0)),
+              lambda o, e: loaded(o, 0), 10.0, over),
+    ] + rear_up + [replace(stage, guard=on_first, targets=lambda o, e, t=stage.targets: replace(t(o, e), ext_rear=0.0))
+                   if stage.name in pushed_out else stage for stage in second[5:]]
+
+
 def trial(obstacles: list[dict], stages_of: Callable[[Rig], list[Stage]], friction: float) -> Outcome:
     last = obstacles[-1]
     rig = Rig(obstacles, friction, goal_x=obstacle_end(last) + 3.0)
@@ -564,6 +616,14 @@ def cases(friction: float) -> list[tuple[str, str, list[dict], Callable[[Rig], l
         found.append(("overlap", f"step {h:.2f} m, ditch {width} m x 0.5 m {gap} m past its top edge, overlapped",
                       [{"type": "step", "x": X, "height": h}, {"type": "ditch", "x": X + gap, "depth": 0.5, "width": width}],
                       lambda rig, h=h, gap=gap, width=width: step_then_ditch_stages(rig, X, h, X + gap, width)))
+    for h, gap in TWO_STEP_CASES:
+        found.append(("overlap", f"steps {h:.2f} m and 0.20 m, {gap} m apart, overlapped",
+                      [{"type": "step", "x": X, "height": h}, {"type": "step", "x": X + gap, "height": 0.2}],
+                      lambda rig, h=h, gap=gap: two_steps_stages(rig, X, h, X + gap, 0.2)))
+    for h, gap in TWO_STEP_SEQUENTIAL_CASES:
+        found.append(("overlap", f"steps {h:.2f} m and 0.20 m, {gap} m apart, one after the other",
+                      [{"type": "step", "x": X, "height": h}, {"type": "step", "x": X + gap, "height": 0.2}],
+                      lambda rig, h=h, gap=gap: climb_stages(rig, X, h) + climb_stages(rig, X + gap, 0.2, base=h)))
     for h, gap in SEQUENTIAL_CASES:
         found.append(("overlap", f"step {h:.2f} m, drop {h:.2f} m {gap} m past its top edge, one after the other",
                       [{"type": "step", "x": X, "height": h}, {"type": "descent", "x": X + gap, "depth": h}],
@@ -574,6 +634,8 @@ def cases(friction: float) -> list[tuple[str, str, list[dict], Callable[[Rig], l
 HOLD_DRIFT: dict[str, dict] = {}
 REAR_FIRST_CASES = [(0.25, 1.1), (0.25, 1.2), (0.25, 1.3), (0.25, 1.5), (0.40, 0.9), (0.40, 1.1), (0.40, 1.3)]
 DITCH_CASES = [(0.25, 0.6, 0.4), (0.25, 0.65, 0.4), (0.25, 0.8, 0.4), (0.25, 0.65, 0.5), (0.25, 0.7, 0.5), (0.25, 0.8, 0.5)]
+TWO_STEP_CASES = [(0.25, 0.8), (0.25, 0.9), (0.25, 0.95), (0.25, 1.0), (0.25, 1.1), (0.25, 1.2)]
+TWO_STEP_SEQUENTIAL_CASES = [(0.25, 1.2), (0.25, 1.5), (0.25, 1.8)]
 SEQUENTIAL_CASES = [(0.25, 1.0), (0.25, 1.2), (0.25, 1.5)]
 OVERLAP_CASES = [(0.25, 0.5), (0.25, 0.6), (0.25, 0.65), (0.25, 0.7), (0.25, 0.8), (0.25, 1.0), (0.25, 1.1), (0.25, 1.2),
                  (0.40, 0.7), (0.40, 0.8), (0.40, 0.9)]
