@@ -3,7 +3,7 @@ controller. Joint targets are tracked by PD loops and wheel speeds by PI loops o
 sensors; every stage switch is taken from the ground truth (axle positions, normal forces), as in
 ../shared/feasibility.md. The table it prints is docs/envelope.md's (about 10 minutes of CPU).
 
-    .venv/bin/python docs/envelope_study.py [--only step,descent,ditch,trench,ramp,"step on ramp",spacing]
+    .venv/bin/python docs/envelope_study.py [--only step,descent,ditch,trench,ramp,"step on ramp",spacing,overlap]
         [--match TEXT] [--friction 0.3] [--verbose]
 
 Each maneuver is a list of stages; a stage holds its targets until its end condition holds, and
@@ -645,7 +645,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--friction", type=float, default=0.3)
     parser.add_argument("--only", help="comma-separated groups: step, descent, ditch, trench, ramp, step on ramp, "
-                                       "spacing")
+                                       "spacing, overlap")
     parser.add_argument("--match", help="only the cases whose label contains this")
     parser.add_argument("--verbose", action="store_true")
     args = parser.parse_args()
