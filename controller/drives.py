@@ -125,7 +125,11 @@ class Drives:
             if not self.bend_active:
                 self.bend_ramp.reset(sensors["bend_angle"])
                 self.bend_active = True
-            if task.bend_load_kept and task.bend_gain != self.bend_gain and task.bend_gain > 0:
+            # Raised, a gain would multiply the torque the integral holds: after the descent's
+            # rear_down, at a tenth of the gain, the climb's counterweight began with 562 N m on
+            # the bend, flung the front up and jacked the vehicle over its nose (98a3846b27a7).
+            raised = task.bend_gain > self.bend_gain
+            if (task.bend_load_kept or raised) and task.bend_gain != self.bend_gain and task.bend_gain > 0:
                 self.bend_pid.integral *= self.bend_gain / task.bend_gain
             self.bend_gain = task.bend_gain
             goal = min(max(task.bend, v.bend_min), v.bend_max)

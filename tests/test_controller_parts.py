@@ -119,6 +119,23 @@ def test_bend_regulator_holds_against_a_deviation_and_is_passive_on_request():
     assert drives.step(Task(bend=None), sensors)["torque_bend"] == 0.0
 
 
+def test_a_raised_bend_gain_keeps_the_torque_its_integral_holds():
+    # 98a3846b27a7: the descent's rear_down holds the bend at a tenth of the gain; its integral,
+    # wound up there, took the climb's full gain at the counterweight's first period: 562 N m, the
+    # front flung up and the vehicle jacked over its nose
+    settings = load_settings(PARAMS, 0.3)
+    drives, sensors = Drives(settings), at_rest()
+    soft = Task(bend=0.0, bend_rate=1.0, bend_gain=0.1)
+    sensors["bend_angle"] = -0.05                    # held against a load: the integral carries it
+    for _ in range(300):
+        held = drives.step(soft, sensors)["torque_bend"]
+    assert held > 0.0
+    sensors["bend_angle"] = 0.0                      # the goal reached: only the integral's torque is left
+    before = drives.step(soft, sensors)["torque_bend"]
+    after = drives.step(Task(bend=0.0, bend_rate=1.0), sensors)["torque_bend"]
+    assert after == pytest.approx(before, rel=0.02)
+
+
 def test_a_carried_front_modules_weight_is_fed_forward_and_handed_over_without_a_jump():
     settings = load_settings(PARAMS, 0.3)
     drives, v = Drives(settings), settings.vehicle
