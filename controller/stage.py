@@ -152,12 +152,29 @@ class Stage:
         return self.run.__name__
 
 
+def held_front_bend(c: Context, sensors: Sensors, level: float) -> float:
+    """The bend the counterweights hold the front module at: `level`, the bend that levels it,
+    but pitched nose down beyond the level tolerance no more than the bend the stage began with.
+    Nose down, the front wheels are the lower support (in a pit, down a drop, on a trench's floor
+    ahead): bending the front module up to level presses them into the ground and jacks the middle
+    and rear modules up over them, the pitch and the bend goal feeding each other. So it went in
+    every mode: the ditch's counterweight (0576de8a4b0a, 15 to 70 deg nose down), the climb's at a
+    trench's floor (7a71e7ec628b, 19 to 80 deg in 2.7 s) and after a descent's rear_down
+    (98a3846b27a7, 17 to 80 deg). Nose up the level front stays on the ground ahead: held straight,
+    it rose with the tip (699cc57fb002, 14 deg back, reaching over the ditch just crossed)."""
+    if sensors["incl_rear_pitch"] >= -c.settings.tolerances["level"]:
+        return level
+    first = c.start if c.start is not None else sensors
+    return min(level, first["bend_angle"])
+
+
 def counterweight(c: Context, sensors: Sensors) -> tuple[Task, Next]:
     """The rear module extends fully first: it is the counterweight of every maneuver
     (feasibility study). The wheels hold; formula (3) rolls the rear ones back with it; the
-    front module is held level."""
+    front module is held level (held_front_bend)."""
     v = c.v
-    task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED}, bend=-sensors["incl_rear_pitch"],
+    task = Task(wheels={"front": BRAKED, "middle": BRAKED, "rear": BRAKED},
+                bend=held_front_bend(c, sensors, -sensors["incl_rear_pitch"]),
                 bend_rate=c.settings.speeds["lift_rate"], ext_rear=v.extension_max)
     return task, NEXT_STAGE if c.extension_settled("rear", v.extension_max, sensors) else STAY
 
@@ -178,9 +195,10 @@ def front_level_bend(c: Context, sensors: Sensors) -> float:
 def counterweight_rolling_forward(c: Context, sensors: Sensors, speed: float = 0.0) -> tuple[Task, Next]:
     """The counterweight with the rear wheels held where they stand (they may stand just past a
     gap the vehicle has crossed): the front and middle wheels roll forward by the extension's
-    rate, plus `speed`."""
+    rate, plus `speed`. The front module is held as in counterweight."""
     v, rate = c.v, max(sensors["ext_rear_rate"], 0.0) + speed
-    task = Task(wheels={"front": rate, "middle": rate, "rear": rate}, bend=front_level_bend(c, sensors),
+    task = Task(wheels={"front": rate, "middle": rate, "rear": rate},
+                bend=held_front_bend(c, sensors, front_level_bend(c, sensors)),
                 bend_rate=c.settings.speeds["lift_rate"], ext_rear=v.extension_max)
     return task, ended(c.extension_settled("rear", v.extension_max, sensors))
 

@@ -651,34 +651,54 @@ def test_the_stop_keeps_the_front_extended_when_pitched_nose_down(pitch_deg, kep
     # 4c072d5e314e: stopped 44 deg nose down on its front wheels, pulling the front in drew the
     # middle 0.25 m forward over the edge and the vehicle tipped onto its nose
     task, _ = run_stage(EMERGENCY_STOP, "retract", None, sensors_of(pitch_deg=pitch_deg, ext_front=EXT_MAX, ext_rear=EXT_MAX))
-    assert task.ext_front == (pytest.approx(EXT_MAX) if kept else 0.0)
-    assert task.ext_rear == 0.0
+    assert task.ext_front == (pytest.approx(EXT_MAX) if kept else 0.0)   # the rear: the next test
+
+
+@pytest.mark.parametrize("over_gap", [True, False], ids=["rear wheels over a ditch", "on the ground"])
+def test_the_stop_keeps_the_rear_extended_where_its_wheels_hang(over_gap):
+    # dbb662335847: stopped balanced on its middle wheels at a 0.48 m drop's edge, the rear wheels
+    # over a ditch; the rear module pulled in, nothing held it from tipping forward over the middle
+    # wheels and it tipped over onto its nose
+    x = 1.5
+    rear_axle = x - SPACING - EXT_MAX
+    profile = ditch_profile(rear_axle - 0.6, 0.9, 0.15) if over_gap else FLAT
+    sensors = sensors_of(profile, ext_rear=EXT_MAX, x=x)
+    assert (estimates(settings().vehicle, sensors)[2].H < settings().thresholds["depression"]) == over_gap
+    task, _ = run_stage(EMERGENCY_STOP, "retract", None, sensors)
+    assert task.ext_rear == (pytest.approx(EXT_MAX) if over_gap else 0.0)
+    assert task.ext_front == 0.0
 
 
 @pytest.mark.parametrize("mode,name,obstacle", [(STEP_DESCENT, "descent_counterweight", DropObstacle(edge_x=3.0, depth=0.3))])
 def test_the_rolling_counterweight_levels_the_front_from_the_pitch_it_started_at(mode, name, obstacle):
     # where the front cannot be levelled (its nose on a pit's far rim), a bend goal that followed
     # the middle module's pitch turned the middle on instead: 2 to 79 deg nose down, tipped over
-    # (the ditch's counterweight holds the frame straight when pitched nose down: its own test)
     stage = stage_of(mode, name)
-    first, now = sensors_of(pitch_deg=-2.0, bend_deg=-15.0), sensors_of(pitch_deg=-30.0, bend_deg=13.0)
+    first, now = sensors_of(pitch_deg=-2.0, bend_deg=-15.0), sensors_of(pitch_deg=10.0, bend_deg=13.0)
     context = Context(settings(), 1.0, 0.6, obstacle, None, {}, None, first)
     context.memory = stage.memory(context, first)
     task, _ = stage.run(context, now)
     assert task.bend == pytest.approx(math.radians(2.0), abs=1e-9)
 
 
-@pytest.mark.parametrize("room", [0.0, 1.0], ids=["at the edge", "room to roll forward"])
+COUNTERWEIGHTS = [(STEP_CLIMB, "counterweight", StepObstacle(wall_x=1.5)),
+                  (STEP_DESCENT, "descent_counterweight", DropObstacle(edge_x=3.0, depth=0.3)),
+                  (DITCH_CROSSING, "ditch_counterweight", DitchObstacle(edge_x=0.6, far_x=2.0)),
+                  (DITCH_CROSSING, "ditch_counterweight", DitchObstacle(edge_x=1.6, far_x=3.0))]
+
+
+@pytest.mark.parametrize("mode,name,obstacle", COUNTERWEIGHTS,
+                         ids=["climb", "descent", "ditch at the edge", "ditch, room to roll forward"])
 @pytest.mark.parametrize("pitch_deg,bend_deg", [(-15.0, 0.0), (-2.0, 2.0), (14.0, -14.0)],
                          ids=["nose down", "nearly level", "nose up"])
-def test_the_ditch_counterweight_holds_the_front_level_unless_pitched_nose_down(room, pitch_deg, bend_deg):
-    # 0576de8a4b0a: pitched 15 deg nose down, the front wheels in a pit; bending the front module
-    # up to level jacked the vehicle up over them to 70 deg nose down (within the level tolerance
-    # the front is held level, as before). 699cc57fb002: tipped back
-    # 14 deg by the rear reaching over the ditch just crossed, the front held level stays on the
-    # ground (held straight, it rose with the tip to 47 deg)
-    task, _ = run_stage(DITCH_CROSSING, "ditch_counterweight", DitchObstacle(edge_x=0.6 + room, far_x=2.0),
-                        sensors_of(pitch_deg=pitch_deg), middle_x=0.6)
+def test_every_counterweight_holds_the_front_level_unless_pitched_nose_down(mode, name, obstacle, pitch_deg, bend_deg):
+    # Nose down, bending the front module up to level jacked the vehicle up over its front wheels,
+    # the pitch and the bend feeding each other: the ditch's counterweight (0576de8a4b0a, 15 to
+    # 70 deg nose down), the climb's at a trench's floor (7a71e7ec628b, 19 to 80 deg) and after a
+    # descent (98a3846b27a7); straight, it is held (within the level tolerance the front is held
+    # level, as before). 699cc57fb002: tipped back 14 deg by the rear reaching over the ditch just
+    # crossed, the front held level stays on the ground (held straight, it rose with the tip to 47 deg)
+    task, _ = run_stage(mode, name, obstacle, sensors_of(pitch_deg=pitch_deg), middle_x=0.6)
     assert math.degrees(task.bend) == pytest.approx(bend_deg)
 
 

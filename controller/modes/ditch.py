@@ -3,7 +3,7 @@
   4 rear retracted, 5 rear across (pos 11)."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from ..drives import Task
 from ..stage import (BRAKED, STEP_CLIMB, Context, Sensors, Stage, Switch, Watch, counterweight,
@@ -17,19 +17,12 @@ def ditch_counterweight(c: Context, sensors: Sensors):
     the first one and the middle axle never reached the second's edge): where the near edge
     leaves room for it, the rear wheels hold where they stand and the front and middle wheels roll
     forward by the extension's rate; closer to the edge, every wheel holds (counterweight).
-    The front module is held level; with the middle module pitched nose down beyond the level
-    tolerance, straight: the front wheels then stand lower ahead, in a pit (0576de8a4b0a, 15 deg
-    after a climb), and bending them up to level pressed them into its floor and jacked the
-    middle and rear up over them, the pitch and the bend feeding each other to 70 deg nose down.
-    Pitched nose up (the extending rear reaching over the ditch just crossed tipped 699cc57fb002
-    back 14 deg) the level front stays on the ground ahead; held straight it rose with the tip."""
+    Both hold the front module as the shared counterweights do (stage.held_front_bend: level,
+    straight when pitched nose down)."""
     v, s = c.v, c.settings
     room = c.obstacle.edge_x - s.ditch["edge_gap"] - c.middle_x
     held = counterweight if room < v.extension_max - sensors["ext_rear"] else counterweight_rolling_forward
-    task, nxt = held(c, sensors)
-    if sensors["incl_rear_pitch"] < -s.tolerances["level"]:
-        task = replace(task, bend=0.0)
-    return task, nxt
+    return held(c, sensors)
 
 
 def to_edge(c: Context, sensors: Sensors):

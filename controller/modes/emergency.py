@@ -57,8 +57,9 @@ def straighten(c: Context, sensors: Sensors):
 
 @dataclass
 class Retraction:
-    """What the retract stage keeps: the front extension it holds [m] (0: pulled in)."""
+    """What the retract stage keeps: the extensions it holds [m] (0: pulled in)."""
     front: float
+    rear: float
 
 
 def retraction(c: Context, sensors: Sensors) -> Retraction:
@@ -66,14 +67,21 @@ def retraction(c: Context, sensors: Sensors) -> Retraction:
     pit or over a drop beyond the edge): pulling the front module in draws the middle and rear
     ones towards them and over the edge (dense course 4c072d5e314e, stopped at 44 deg nose down:
     the middle axle moved 0.25 m forward and the vehicle tipped over onto its nose). The front
+    extension is then kept. Where rangefinder 3 sees no ground at the rear wheels' level (below
+    the depression threshold) they hang, over a gap or behind the edge the vehicle stands on, and
+    the extended rear is the counterweight that keeps the vehicle from tipping forward over its
+    middle wheels: pulled in, it balanced there with both ends over a gap and tipped over onto its
+    nose (dbb662335847, the middle wheels at a 0.48 m drop's edge, the rear over a ditch). The rear
     extension is then kept."""
     nose_down = sensors["incl_rear_pitch"] < -c.settings.tolerances["level"]
-    return Retraction(front=sensors["ext_front"] if nose_down else 0.0)
+    rear_hangs = c.rear_estimate(sensors).H < c.settings.thresholds["depression"]
+    return Retraction(front=sensors["ext_front"] if nose_down else 0.0,
+                      rear=sensors["ext_rear"] if rear_hangs else 0.0)
 
 
 def retract(c: Context, sensors: Sensors):
-    """Then the modules retract (the front one kept where the vehicle is pitched nose down); the
-    vehicle stays stopped. The frame is straight and stands on its
+    """Then the modules retract (the front one kept where the vehicle is pitched nose down, the
+    rear one where its wheels hang: retraction); the vehicle stays stopped. The frame is straight and stands on its
     front and rear wheels at least, so the bend regulator no longer swings the front module (what
     its gains are designed on, 9.1 kg m^2) but bridges between the two: with the middle wheels in
     the air (a stop at a ramp's foot, the middle axle raised by the climb) bending it moves the
@@ -84,7 +92,7 @@ def retract(c: Context, sensors: Sensors):
     rest_bend_gain (0.3) the loop keeps 51 deg there and 26 deg on the free front module; the
     load the integral holds is kept through the change."""
     return (Task(wheels=dict(HELD), wheels_from_measured=True, bend=0.0, bend_rate=c.settings.speeds["land_rate"],
-                 bend_gain=c.settings.emergency["rest_bend_gain"], bend_load_kept=True, ext_front=c.memory.front), STAY)
+                 bend_gain=c.settings.emergency["rest_bend_gain"], bend_load_kept=True, ext_front=c.memory.front, ext_rear=c.memory.rear), STAY)
 
 
 STAGES = (
