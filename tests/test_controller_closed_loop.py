@@ -208,6 +208,10 @@ def level_sensors(settings, pitch: float, bend: float = 0.0, ext_front: float = 
     (30.0, 90.0, 0.2, 0.0, True),    # the front raised and extended, the rear in: tips back at 40.6 deg
     (-30.0, -90.0, 0.2, 0.0, True),  # the front bent down and extended: tips forward at 15.3 deg
     (30.0, 90.0, 0.2, 0.2, False),   # the rear out as the counterweight: 48.8 deg
+    # bent, the static angle is taken at most 75 deg: the bend drive turns the middle module
+    (-62.0, 60.0, 0.0, 0.16, True),  # the front raised over front wheels on the ground: 107.9 deg (7a71e7ec628b)
+    (-55.0, 60.0, 0.0, 0.16, False),
+    (62.0, -48.0, 0.2, 0.07, True),  # hanging from the front wheels on a step's top: 89.8 deg (54bba1d9abcc)
 ])
 def test_the_pitch_guard_stops_short_of_the_tipping_limit_of_the_frame_as_it_is(pitch_deg, bend_deg, ext_front,
                                                                                  ext_rear, stops):

@@ -156,13 +156,19 @@ def tipping(settings: Settings, sensors: Sensors) -> bool:
     where the centre of mass keeps ROLL_LEVER_RESERVE of its lever against tipping over the side
     (the static tipping angle, tipping_roll, is where it keeps none): retracted and straight
     26.4 deg (tipping at 56.3), so every cross slope the terrain has (to 20 deg) is driven; a
-    raised front lifts the centre of mass (30 deg: 19.9; 90 deg and extended: 13.8)."""
-    v = settings.vehicle
+    raised front lifts the centre of mass (30 deg: 19.9; 90 deg and extended: 13.8).
+    The static angle is taken at most tip_pitch_max (75 deg): it holds for a frame held rigid on
+    its outer wheels, but a bent frame is turned by its bend drive. Raising the front over front
+    wheels that stay on the ground jacks the middle over them (7a71e7ec628b: the bend 60 deg up, its
+    static angle over 100 deg); hanging from its front wheels on a step's top, a pull_up_rear
+    bending the front down turned the middle module to 80 deg nose up (54bba1d9abcc, 89 deg)."""
+    v, th = settings.vehicle, settings.thresholds
     geometry = {"axle_spacing": v.axle_spacing, "wheel_radius": v.wheel_radius, "track": v.track}
     configuration = (sensors["bend_angle"], sensors["ext_front"], sensors["ext_rear"])
     nose_up, nose_down = tipping_pitch(geometry, *configuration)
     pitch, roll = sensors["incl_rear_pitch"], sensors["incl_rear_roll"]
-    return (abs(pitch) > (nose_up if pitch > 0 else nose_down) - TIPPING_MARGIN - settings.thresholds["tip_guard"]
+    limit = min(nose_up if pitch > 0 else nose_down, th["tip_pitch_max"])
+    return (abs(pitch) > limit - TIPPING_MARGIN - th["tip_guard"]
             or abs(roll) > roll_guard(geometry, *configuration))
 
 
