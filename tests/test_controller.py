@@ -401,6 +401,25 @@ def test_a_top_seen_below_the_wheels_is_no_step_and_the_selection_decides_again(
     assert next_ == Stay()
 
 
+def test_pitched_beyond_a_ramp_at_the_lift_the_rear_wheels_are_pulled_up_first():
+    # 25 deg nose up, the front level: the middle wheels are up on the wall of a pit whose floor
+    # the rear ones stand on (0f49a6f0df41). No ramp the vehicle drives is that steep; lifting the
+    # front there tipped it back (the lift stopped at once): the rear is pulled up first (pos 5)
+    up_pit = sensors_of(pitch_deg=25.0, bend_deg=-25.0, ext_rear=EXT_MAX)
+    task, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=1.5), up_pit)
+    assert next_ == Stay()
+    assert task.ext_rear == 0.0 and task.bend is not None and task.wheels["rear"] > 0.0
+    # a 12 deg pitch may be a ramp's: not this way (the lift's tipping check decides)
+    _, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=0.0), sensors_of(pitch_deg=12.0, bend_deg=-12.0))
+    assert next_ == Switch(EMERGENCY_STOP)
+    # the rear up, level and retracted, well past the wall: the selection decides again
+    stage = stage_of(STEP_CLIMB, "lift_front")
+    context = Context(settings(), 0.0, 0.0, StepObstacle(wall_x=1.5), None)
+    context.memory = stage.memory(context, up_pit)
+    context.middle_x = 1.2
+    assert stage.run(context, sensors_of())[1] == Switch(NOMINAL)
+
+
 def ramp_profile(x: float, slope_deg: float) -> list[tuple[float, float]]:
     return [(-10.0, 0.0), (x, 0.0), (x + 3.0, -3.0 * math.tan(math.radians(slope_deg))), (20.0, -1.0)]
 

@@ -10,19 +10,34 @@ the rear wheels rolling back with it left the vehicle rocking on its soft wheel 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from ..drives import Task
-from ..stage import (BRAKED, DITCH_CROSSING, EMERGENCY, NEXT_STAGE, NOMINAL, STAY, Context, Sensors, Stage, Switch,
-                     counterweight, ended)
+from ..stage import (BRAKED, DITCH_CROSSING, EMERGENCY, NEXT_STAGE, NOMINAL, STAY, Context, Sensors, Stage,
+                     StepObstacle, Switch, counterweight, ended)
 from .selection import classify, hit_from_front_wheels
 
 
 @dataclass
 class Lift:
+    rear_first: StepObstacle | None = None   # the wall the rear wheels are still below, to pull them up first
     height: float = 0.0              # the highest wall point the beams have met [m]
     goal: float | None = None        # the front module's pitch that clears it, once the top is seen
     bend: float | None = None        # that pitch as a bend angle, frozen when first known
+
+
+def lift_memory(c: Context, sensors: Sensors) -> Lift:
+    """Pitched up beyond the steepest ramp the vehicle drives (ramp_max), the middle module is not on
+    a slope: its wheels are up on a wall its rear ones are still below, the last obstacle's (a pit
+    or a ditch just crossed, 0f49a6f0df41, fca246c79605, 80556cfa2318: 25-31 deg, the rear wheels
+    in the pit, once balanced on the middle wheels). Lifting the front there tips the vehicle back
+    (the lift's tipping check stopped it at once); the rear is pulled up first (pos 5). The wall lies
+    behind the middle wheels' contact, and a wheel radius is the nearest it can be to their axle."""
+    pitch = sensors["incl_rear_pitch"]
+    if pitch <= c.settings.thresholds["ramp_max"]:
+        return Lift()
+    return Lift(rear_first=StepObstacle(wall_x=c.middle_x - c.v.wheel_radius,
+                                        height=c.rear_length(sensors) * math.sin(pitch)))
 
 
 def lift_front(c: Context, sensors: Sensors):
@@ -30,6 +45,10 @@ def lift_front(c: Context, sensors: Sensors):
     change of rangefinder readings: its hit point jumps from the wall to the top. That top
     gives the step height, and the bend angle that lifts the front wheels clear of it."""
     cl, th, m = c.settings.climb, c.settings.thresholds, c.memory
+    if m.rear_first is not None:
+        task, next_ = pull_up_rear(replace(c, obstacle=m.rear_first), sensors)
+        # the rear up, the selection decides again what is ahead (Fig. 3)
+        return task, Switch(NOMINAL) if next_ == NEXT_STAGE else next_
     wall = c.obstacle.wall_x - c.middle_x
     for i in (1, 2):
         e = c.world_estimate(sensors, i)
@@ -255,7 +274,7 @@ def pull_up_rear(c: Context, sensors: Sensors):
 
 STAGES = (
     Stage(counterweight),
-    Stage(lift_front, memory=lambda c, s: Lift()),
+    Stage(lift_front, memory=lift_memory),
     Stage(approach),
     Stage(land_front, odometry="rear", memory=lambda c, s: Landing(start_pitch=s["incl_rear_pitch"])),
     Stage(middle_over_edge, odometry="rear",
