@@ -55,6 +55,7 @@ class StepObstacle:
     height: float | None = None      # measured while the front rises (pos 2)
     lift: float | None = None        # the bend angle that lifts the front wheels clear of it
     front_hold: Any = None           # pos 4-5: the front wheels kept from a ditch beyond it (climb.FrontHold)
+    rear_below: bool = False         # the front and middle wheels are up on it, the rear ones below: pulled up first
 
 
 @dataclass

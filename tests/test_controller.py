@@ -217,6 +217,26 @@ def test_the_front_modules_nose_at_a_wall_is_a_step_to_climb(pitch_deg, bend_deg
     assert switches[-1].obstacle.wall_x == pytest.approx(0.6 + found[1].x)
 
 
+def test_the_rear_wheels_standing_below_a_wall_in_nominal_are_pulled_up_by_the_climb():
+    # 6da546f18c97: the front and middle wheels up a 0.084 m step, the rear ones against it, pitched
+    # 8 deg with the front level; nominal's wheels turned for 165 s. A crest is crossed in 3-4 s
+    s, selection = settings(), Selection()
+    stuck = sensors_of(pitch_deg=8.0, bend_deg=-8.0)
+    found = estimates(s.vehicle, stuck)
+    waited = round(s.thresholds["rear_wall_time"] / s.period)
+    switches = [select(s, selection, NOMINAL, 0.0, 0.6, stuck, found) for _ in range(waited + s.confirm_samples)]
+    assert switches[:waited - 1] == [None] * (waited - 1)
+    assert switches[-1].mode == STEP_CLIMB and switches[-1].obstacle.rear_below
+    # the climb's first lift pulls the rear up (pos 5) instead of raising the front
+    task, next_ = run_stage(STEP_CLIMB, "lift_front", switches[-1].obstacle, {**stuck, "ext_rear": EXT_MAX})
+    assert next_ == Stay() and task.ext_rear == 0.0 and task.wheels["rear"] > 0.0
+    # on a ramp the middle and front modules pitch alike: nothing
+    selection = Selection()
+    on_ramp = sensors_of(pitch_deg=8.0)
+    assert all(select(s, selection, NOMINAL, 0.0, 0.6, on_ramp, estimates(s.vehicle, on_ramp)) is None
+               for _ in range(waited + s.confirm_samples))
+
+
 def test_the_nose_on_the_ground_it_is_lowered_to_is_no_wall():
     # 6465535193b1: the front module pitched 44 deg down over the next drop, its emitter 0.02 m
     # above the lower level (within r/4 of the level its wheels reach): no step to climb

@@ -31,10 +31,11 @@ def lift_memory(c: Context, sensors: Sensors) -> Lift:
     a slope: its wheels are up on a wall its rear ones are still below, the last obstacle's (a pit
     or a ditch just crossed, 0f49a6f0df41, fca246c79605, 80556cfa2318: 25-31 deg, the rear wheels
     in the pit, once balanced on the middle wheels). Lifting the front there tips the vehicle back
-    (the lift's tipping check stopped it at once); the rear is pulled up first (pos 5). The wall lies
-    behind the middle wheels' contact, and a wheel radius is the nearest it can be to their axle."""
+    (the lift's tipping check stopped it at once); the rear is pulled up first (pos 5), as where the
+    selection found the rear wheels below a wall (selection.rear_at_wall). The wall lies behind the
+    middle wheels' contact, and a wheel radius is the nearest it can be to their axle."""
     pitch = sensors["incl_rear_pitch"]
-    if pitch <= c.settings.thresholds["ramp_max"]:
+    if pitch <= c.settings.thresholds["ramp_max"] and not c.obstacle.rear_below:
         return Lift()
     return Lift(rear_first=StepObstacle(wall_x=c.middle_x - c.v.wheel_radius,
                                         height=c.rear_length(sensors) * math.sin(pitch)))

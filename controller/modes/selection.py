@@ -27,9 +27,10 @@ class Selection:
     height: float = 0.0               # the middle axle's height, dead-reckoned from the odometry and its pitch [m]
     travelled: float | None = None    # the odometry at the last period
     at_wall: int = 0                  # periods in a row rangefinder 2 has faced a wall (facing_wall) in nominal
+    rear_low: int = 0                 # periods in a row the rear wheels have stood below a wall (rear_at_wall) in nominal
 
     def reset(self) -> None:
-        self.candidate, self.count, self.at_wall = NOMINAL, 0, 0
+        self.candidate, self.count, self.at_wall, self.rear_low = NOMINAL, 0, 0, 0
 
 
 def track_terrain(settings: Settings, selection: Selection, middle_x: float, sensors: Sensors, e2: Estimate) -> None:
@@ -106,7 +107,9 @@ def select(settings: Settings, selection: Selection, mode: int, time_in_stage: f
     if e2.hit and drivable:
         selection.edge_seen_x = middle_x + e2.x
     selection.at_wall = selection.at_wall + 1 if facing_wall(settings, e2) else 0
-    if selection.at_wall * settings.period >= th["wall_time"] or at_contact(settings, sensors, e2):
+    selection.rear_low = selection.rear_low + 1 if rear_at_wall(settings, sensors) else 0
+    rear_stuck = selection.rear_low * settings.period >= th["rear_wall_time"]
+    if selection.at_wall * settings.period >= th["wall_time"] or at_contact(settings, sensors, e2) or rear_stuck:
         wanted = STEP_CLIMB   # nominal's push has not taken the front over the wall, or the nose is at one
     else:
         wanted = NOMINAL if drivable else classify(settings, e1, e2,
@@ -114,8 +117,20 @@ def select(settings: Settings, selection: Selection, mode: int, time_in_stage: f
     selection.count = selection.count + 1 if wanted == selection.candidate else 1
     selection.candidate = wanted
     if wanted != NOMINAL and selection.count >= settings.confirm_samples:
+        if rear_stuck:   # the wall is behind the middle wheels' contact, a wheel radius the nearest to their axle
+            return Switch(STEP_CLIMB, StepObstacle(wall_x=middle_x - settings.vehicle.wheel_radius, rear_below=True))
         return Switch(wanted, obstacle_found(wanted, selection.edge_seen_x, middle_x, e1, e2))
     return None
+
+
+def rear_at_wall(settings: Settings, sensors: Sensors) -> bool:
+    """The middle module pitched nose up beyond the level tolerance, and beyond the front module by
+    as much: the front and middle wheels are up on something the rear ones are below -- a crest,
+    crossed in 3-4 s, or a wall that nominal's push does not take the rear wheels up (6da546f18c97:
+    a 0.084 m step at friction 0.38, pitched 8 deg with the front level; the wheels turned for the
+    last 165 s of the run). Held for rear_wall_time, the climb pulls the rear up (pos 5)."""
+    level, pitch = settings.tolerances["level"], sensors["incl_rear_pitch"]
+    return pitch > level and pitch - sensors["incl_front_pitch"] > level
 
 
 def facing_wall(settings: Settings, e2: Estimate) -> bool:
