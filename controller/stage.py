@@ -56,6 +56,7 @@ class StepObstacle:
     lift: float | None = None        # the bend angle that lifts the front wheels clear of it
     front_hold: Any = None           # pos 4-5: the front wheels kept from a ditch beyond it (climb.FrontHold)
     rear_below: bool = False         # the front and middle wheels are up on it, the rear ones below: pulled up first
+    start_pitch: float | None = None # the middle module's pitch when the selection found it (the slope stood on)
 
 
 @dataclass

@@ -223,7 +223,7 @@ def test_the_rear_wheels_standing_below_a_wall_in_nominal_are_pulled_up_by_the_c
     s, selection = settings(), Selection()
     stuck = sensors_of(pitch_deg=8.0, bend_deg=-8.0)
     found = estimates(s.vehicle, stuck)
-    waited = round(s.thresholds["rear_wall_time"] / s.period)
+    waited = round(s.thresholds["stuck_time"] / s.period)
     switches = [select(s, selection, NOMINAL, 0.0, 0.6, stuck, found) for _ in range(waited + s.confirm_samples)]
     assert switches[:waited - 1] == [None] * (waited - 1)
     assert switches[-1].mode == STEP_CLIMB and switches[-1].obstacle.rear_below
@@ -235,6 +235,31 @@ def test_the_rear_wheels_standing_below_a_wall_in_nominal_are_pulled_up_by_the_c
     on_ramp = sensors_of(pitch_deg=8.0)
     assert all(select(s, selection, NOMINAL, 0.0, 0.6, on_ramp, estimates(s.vehicle, on_ramp)) is None
                for _ in range(waited + s.confirm_samples))
+
+
+@pytest.mark.parametrize("start_pitch_deg,expected", [(None, Switch(EMERGENCY_STOP)), (13.3, Stay()), (9.0, Switch(EMERGENCY_STOP))])
+def test_the_lifts_tipping_check_counts_from_the_slope_the_climb_began_on(start_pitch_deg, expected):
+    # db82c78a29d5: a step 0.22 m past a 14 deg ramp's top, the climb found it pitched 13.3 deg and
+    # the lift began at 10.5 deg with all six wheels on the slope: not tipping back. Pitched up by
+    # the counterweight (9 -> 10.5 deg: the front pressed down, the middle wheels lifted; the 10 deg
+    # ramp-stop case, 10 -> 16 deg), or found by another mode's hand-over (None), it counts from level
+    step = StepObstacle(wall_x=1.1, start_pitch=None if start_pitch_deg is None else math.radians(start_pitch_deg))
+    lifting = sensors_of(step_profile(1.1, 0.25), pitch_deg=10.5, bend_deg=-10.5, ext_rear=EXT_MAX)
+    assert run_stage(STEP_CLIMB, "lift_front", step, lifting)[1] == expected
+
+
+def test_the_middle_wheels_standing_below_a_wall_in_nominal_are_climbed():
+    # db82c78a29d5: a climb ended with the middle wheels at the foot of a 0.13 m step, the front up
+    # on it (pitched 12 deg, the middle level) and level ground beyond: nominal turned the wheels
+    # until the run's time was out
+    s, selection = settings(), Selection()
+    stuck = sensors_of(bend_deg=12.0)
+    found = estimates(s.vehicle, stuck)
+    waited = round(s.thresholds["stuck_time"] / s.period)
+    switches = [select(s, selection, NOMINAL, 0.0, 0.6, stuck, found) for _ in range(waited + s.confirm_samples)]
+    assert switches[:waited - 1] == [None] * (waited - 1)
+    assert switches[-1].mode == STEP_CLIMB and not switches[-1].obstacle.rear_below
+    assert switches[-1].obstacle.wall_x == pytest.approx(0.6 + R)
 
 
 def test_the_nose_on_the_ground_it_is_lowered_to_is_no_wall():

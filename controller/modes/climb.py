@@ -21,6 +21,7 @@ from .selection import classify, hit_from_front_wheels
 @dataclass
 class Lift:
     rear_first: StepObstacle | None = None   # the wall the rear wheels are still below, to pull them up first
+    slope: float = 0.0               # the pitch the tipping-back check counts from (the slope stood on)
     height: float = 0.0              # the highest wall point the beams have met [m]
     goal: float | None = None        # the front module's pitch that clears it, once the top is seen
     bend: float | None = None        # that pitch as a bend angle, frozen when first known
@@ -34,9 +35,15 @@ def lift_memory(c: Context, sensors: Sensors) -> Lift:
     (the lift's tipping check stopped it at once); the rear is pulled up first (pos 5), as where the
     selection found the rear wheels below a wall (selection.rear_at_wall). The wall lies behind the
     middle wheels' contact, and a wheel radius is the nearest it can be to their axle."""
-    pitch = sensors["incl_rear_pitch"]
-    if pitch <= c.settings.thresholds["ramp_max"] and not c.obstacle.rear_below:
-        return Lift()
+    pitch, th, o = sensors["incl_rear_pitch"], c.settings.thresholds, c.obstacle
+    if pitch <= th["ramp_max"] and not o.rear_below:
+        # On a slope with all six wheels on it (the counterweight has not pitched the middle module
+        # further up: that is the front pressed down, the middle wheels lifted and the rear ones alone
+        # on the slope, and a stop as from level ground is kept: 10 deg ramp, 10 -> 16 deg) the
+        # tipping-back check counts from that slope (db82c78a29d5, 31ace835795f: a step 0.2-0.3 m
+        # past a 13-14 deg ramp's top, the lift began at 10.5 deg and stopped at once).
+        on_slope = o.start_pitch is not None and 0.0 < pitch <= o.start_pitch + c.settings.climb["slope_rise"]
+        return Lift(slope=pitch if on_slope else 0.0)
     return Lift(rear_first=StepObstacle(wall_x=c.middle_x - c.v.wheel_radius,
                                         height=c.rear_length(sensors) * math.sin(pitch)))
 
@@ -73,7 +80,7 @@ def lift_front(c: Context, sensors: Sensors):
                 return None, Switch(NOMINAL) if below <= cl["nominal_step"] else EMERGENCY
             lift = min(1.0, (m.height + cl["lift_clearance"]) / c.front_length(sensors))
             m.goal = math.asin(lift)   # the front module's pitch, in the world's vertical
-    if m.height > th["stop_height"] or sensors["incl_rear_pitch"] > cl["tip_pitch"]:
+    if m.height > th["stop_height"] or sensors["incl_rear_pitch"] - m.slope > cl["tip_pitch"]:
         return None, EMERGENCY          # too high to climb, or the vehicle starts tipping back
     if m.goal is not None and m.bend is None:
         # Frozen once: a goal that kept following the middle module's pitch would, through the

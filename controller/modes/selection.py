@@ -28,9 +28,10 @@ class Selection:
     travelled: float | None = None    # the odometry at the last period
     at_wall: int = 0                  # periods in a row rangefinder 2 has faced a wall (facing_wall) in nominal
     rear_low: int = 0                 # periods in a row the rear wheels have stood below a wall (rear_at_wall) in nominal
+    middle_low: int = 0               # ... and the middle wheels (middle_at_wall)
 
     def reset(self) -> None:
-        self.candidate, self.count, self.at_wall, self.rear_low = NOMINAL, 0, 0, 0
+        self.candidate, self.count, self.at_wall, self.rear_low, self.middle_low = NOMINAL, 0, 0, 0, 0
 
 
 def track_terrain(settings: Settings, selection: Selection, middle_x: float, sensors: Sensors, e2: Estimate) -> None:
@@ -108,8 +109,11 @@ def select(settings: Settings, selection: Selection, mode: int, time_in_stage: f
         selection.edge_seen_x = middle_x + e2.x
     selection.at_wall = selection.at_wall + 1 if facing_wall(settings, e2) else 0
     selection.rear_low = selection.rear_low + 1 if rear_at_wall(settings, sensors) else 0
-    rear_stuck = selection.rear_low * settings.period >= th["rear_wall_time"]
-    if selection.at_wall * settings.period >= th["wall_time"] or at_contact(settings, sensors, e2) or rear_stuck:
+    selection.middle_low = selection.middle_low + 1 if middle_at_wall(settings, sensors) else 0
+    rear_stuck = selection.rear_low * settings.period >= th["stuck_time"]
+    middle_stuck = selection.middle_low * settings.period >= th["stuck_time"]
+    if (selection.at_wall * settings.period >= th["wall_time"] or at_contact(settings, sensors, e2)
+            or rear_stuck or middle_stuck):
         wanted = STEP_CLIMB   # nominal's push has not taken the front over the wall, or the nose is at one
     else:
         wanted = NOMINAL if drivable else classify(settings, e1, e2,
@@ -117,9 +121,13 @@ def select(settings: Settings, selection: Selection, mode: int, time_in_stage: f
     selection.count = selection.count + 1 if wanted == selection.candidate else 1
     selection.candidate = wanted
     if wanted != NOMINAL and selection.count >= settings.confirm_samples:
-        if rear_stuck:   # the wall is behind the middle wheels' contact, a wheel radius the nearest to their axle
+        # the wall is behind the middle wheels' contact, or ahead of it, a wheel radius the nearest to their axle
+        if rear_stuck:
             return Switch(STEP_CLIMB, StepObstacle(wall_x=middle_x - settings.vehicle.wheel_radius, rear_below=True))
-        return Switch(wanted, obstacle_found(wanted, selection.edge_seen_x, middle_x, e1, e2))
+        if middle_stuck:
+            return Switch(STEP_CLIMB, StepObstacle(wall_x=middle_x + settings.vehicle.wheel_radius))
+        return Switch(wanted, obstacle_found(wanted, selection.edge_seen_x, middle_x, e1, e2,
+                                             pitch=sensors["incl_rear_pitch"]))
     return None
 
 
@@ -128,9 +136,20 @@ def rear_at_wall(settings: Settings, sensors: Sensors) -> bool:
     as much: the front and middle wheels are up on something the rear ones are below -- a crest,
     crossed in 3-4 s, or a wall that nominal's push does not take the rear wheels up (6da546f18c97:
     a 0.084 m step at friction 0.38, pitched 8 deg with the front level; the wheels turned for the
-    last 165 s of the run). Held for rear_wall_time, the climb pulls the rear up (pos 5)."""
+    last 165 s of the run). Held for stuck_time, the climb pulls the rear up (pos 5)."""
     level, pitch = settings.tolerances["level"], sensors["incl_rear_pitch"]
     return pitch > level and pitch - sensors["incl_front_pitch"] > level
+
+
+def middle_at_wall(settings: Settings, sensors: Sensors) -> bool:
+    """The front module pitched nose up beyond the level tolerance, and beyond the middle module by
+    as much: the front wheels are up on something the middle ones are below -- a ramp's foot, or a
+    wall nominal does not push the middle wheels up (db82c78a29d5, 31ace835795f: a climb that ended
+    with the middle wheels at the foot of a 0.13 or 0.2 m step, the front on its top, the level
+    ground beyond drivable; the wheels turned until the run's time was out). Held for stuck_time,
+    the selection climbs it, the wall a wheel radius ahead of the middle axle."""
+    level, pitch = settings.tolerances["level"], sensors["incl_front_pitch"]
+    return pitch > level and pitch - sensors["incl_rear_pitch"] > level
 
 
 def facing_wall(settings: Settings, e2: Estimate) -> bool:
@@ -227,14 +246,17 @@ def classify_here(c: Context, e1: Estimate, e2: Estimate) -> int:
     return classify(c.settings, e1, e2, ditch_width(c.settings, c.edge_seen_x, c.middle_x, e1))
 
 
-def obstacle_found(mode: int, edge_seen_x: float | None, middle_x: float, e1: Estimate, e2: Estimate):
+def obstacle_found(mode: int, edge_seen_x: float | None, middle_x: float, e1: Estimate, e2: Estimate,
+                   pitch: float | None = None):
+    """What the estimates found of the obstacle the mode is for; `pitch`, the middle module's pitch
+    now, is kept with a step (the slope the climb starts on)."""
     edge = edge_seen_x if edge_seen_x is not None else middle_x + e2.x
     if mode == STEP_DESCENT:
         return DropObstacle(edge_x=edge, depth=-e2.H)
     if mode == DITCH_CROSSING:
         return DitchObstacle(edge_x=edge, far_x=middle_x + e1.x)
     if mode == STEP_CLIMB:      # rangefinder 2 is on the wall
-        return StepObstacle(wall_x=middle_x + e2.x)
+        return StepObstacle(wall_x=middle_x + e2.x, start_pitch=pitch)
     return None
 
 
