@@ -217,6 +217,51 @@ def test_the_front_modules_nose_at_a_wall_is_a_step_to_climb(pitch_deg, bend_deg
     assert switches[-1].obstacle.wall_x == pytest.approx(0.6 + found[1].x)
 
 
+def test_the_rear_wheels_standing_below_a_wall_in_nominal_are_pulled_up_by_the_climb():
+    # 6da546f18c97: the front and middle wheels up a 0.084 m step, the rear ones against it, pitched
+    # 8 deg with the front level; nominal's wheels turned for 165 s. A crest is crossed in 3-4 s
+    s, selection = settings(), Selection()
+    stuck = sensors_of(pitch_deg=8.0, bend_deg=-8.0)
+    found = estimates(s.vehicle, stuck)
+    waited = round(s.thresholds["stuck_time"] / s.period)
+    switches = [select(s, selection, NOMINAL, 0.0, 0.6, stuck, found) for _ in range(waited + s.confirm_samples)]
+    assert switches[:waited - 1] == [None] * (waited - 1)
+    assert switches[-1].mode == STEP_CLIMB and switches[-1].obstacle.rear_below
+    # the climb's first lift pulls the rear up (pos 5) instead of raising the front
+    task, next_ = run_stage(STEP_CLIMB, "lift_front", switches[-1].obstacle, {**stuck, "ext_rear": EXT_MAX})
+    assert next_ == Stay() and task.ext_rear == 0.0 and task.wheels["rear"] > 0.0
+    # on a ramp the middle and front modules pitch alike: nothing
+    selection = Selection()
+    on_ramp = sensors_of(pitch_deg=8.0)
+    assert all(select(s, selection, NOMINAL, 0.0, 0.6, on_ramp, estimates(s.vehicle, on_ramp)) is None
+               for _ in range(waited + s.confirm_samples))
+
+
+@pytest.mark.parametrize("start_pitch_deg,expected", [(None, Switch(EMERGENCY_STOP)), (13.3, Stay()), (9.0, Switch(EMERGENCY_STOP))])
+def test_the_lifts_tipping_check_counts_from_the_slope_the_climb_began_on(start_pitch_deg, expected):
+    # db82c78a29d5: a step 0.22 m past a 14 deg ramp's top, the climb found it pitched 13.3 deg and
+    # the lift began at 10.5 deg with all six wheels on the slope: not tipping back. Pitched up by
+    # the counterweight (9 -> 10.5 deg: the front pressed down, the middle wheels lifted; the 10 deg
+    # ramp-stop case, 10 -> 16 deg), or found by another mode's hand-over (None), it counts from level
+    step = StepObstacle(wall_x=1.1, start_pitch=None if start_pitch_deg is None else math.radians(start_pitch_deg))
+    lifting = sensors_of(step_profile(1.1, 0.25), pitch_deg=10.5, bend_deg=-10.5, ext_rear=EXT_MAX)
+    assert run_stage(STEP_CLIMB, "lift_front", step, lifting)[1] == expected
+
+
+def test_the_middle_wheels_standing_below_a_wall_in_nominal_are_climbed():
+    # db82c78a29d5: a climb ended with the middle wheels at the foot of a 0.13 m step, the front up
+    # on it (pitched 12 deg, the middle level) and level ground beyond: nominal turned the wheels
+    # until the run's time was out
+    s, selection = settings(), Selection()
+    stuck = sensors_of(bend_deg=12.0)
+    found = estimates(s.vehicle, stuck)
+    waited = round(s.thresholds["stuck_time"] / s.period)
+    switches = [select(s, selection, NOMINAL, 0.0, 0.6, stuck, found) for _ in range(waited + s.confirm_samples)]
+    assert switches[:waited - 1] == [None] * (waited - 1)
+    assert switches[-1].mode == STEP_CLIMB and not switches[-1].obstacle.rear_below
+    assert switches[-1].obstacle.wall_x == pytest.approx(0.6 + R)
+
+
 def test_the_nose_on_the_ground_it_is_lowered_to_is_no_wall():
     # 6465535193b1: the front module pitched 44 deg down over the next drop, its emitter 0.02 m
     # above the lower level (within r/4 of the level its wheels reach): no step to climb
@@ -399,6 +444,25 @@ def test_a_top_seen_below_the_wheels_is_no_step_and_the_selection_decides_again(
     assert next_ == Switch(NOMINAL)
     _, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=1.1), sensors_of(step_profile(1.1, 0.25)))
     assert next_ == Stay()
+
+
+def test_pitched_beyond_a_ramp_at_the_lift_the_rear_wheels_are_pulled_up_first():
+    # 25 deg nose up, the front level: the middle wheels are up on the wall of a pit whose floor
+    # the rear ones stand on (0f49a6f0df41). No ramp the vehicle drives is that steep; lifting the
+    # front there tipped it back (the lift stopped at once): the rear is pulled up first (pos 5)
+    up_pit = sensors_of(pitch_deg=25.0, bend_deg=-25.0, ext_rear=EXT_MAX)
+    task, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=1.5), up_pit)
+    assert next_ == Stay()
+    assert task.ext_rear == 0.0 and task.bend is not None and task.wheels["rear"] > 0.0
+    # a 12 deg pitch may be a ramp's: not this way (the lift's tipping check decides)
+    _, next_ = run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=0.0), sensors_of(pitch_deg=12.0, bend_deg=-12.0))
+    assert next_ == Switch(EMERGENCY_STOP)
+    # the rear up, level and retracted, well past the wall: the selection decides again
+    stage = stage_of(STEP_CLIMB, "lift_front")
+    context = Context(settings(), 0.0, 0.0, StepObstacle(wall_x=1.5), None)
+    context.memory = stage.memory(context, up_pit)
+    context.middle_x = 1.2
+    assert stage.run(context, sensors_of())[1] == Switch(NOMINAL)
 
 
 def ramp_profile(x: float, slope_deg: float) -> list[tuple[float, float]]:
