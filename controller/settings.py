@@ -117,6 +117,7 @@ def _validate(table: Mapping[str, Any], source: str | Path) -> None:
             check_range(table["pid"][name][key], 0.0, None, source, f"pid.{name}.{key}")
     check_range(table["thresholds"]["stop_height"], 0.0, None, source, "thresholds.stop_height")
     check_range(table["descent"]["bend_gain_drop"], 0.0, 1.0, source, "descent.bend_gain_drop")
+    check_range(table["descent"]["push_time"], 0.0, None, source, "descent.push_time")
     check_range(table["thresholds"]["wall_time"], 0.0, None, source, "thresholds.wall_time")
     check_range(table["thresholds"]["contact_range_r"], 0.0, None, source, "thresholds.contact_range_r")
     check_range(table["emergency"]["rest_bend_gain"], 0.0, 1.0, source, "emergency.rest_bend_gain")

@@ -601,6 +601,33 @@ def test_ditch_ends_on_ground_under_the_rear_wheels_after_the_gap_or_with_them_a
     assert run_stage(DITCH_CROSSING, "rear_across", ditch, ramp_down, memory=RearAcross(seen=True))[1] == NextStage()
 
 
+def test_the_descent_approach_drives_every_wheel_once_the_rear_pair_alone_stalls():
+    # a69cbd089b19: the extended rear wheels in a 0.3 m pit behind, 2ca57dcca9b2: the front wheels
+    # on a ditch's far rim; the rear pair alone spun there until the stage timed out
+    s, stage, drop = settings(), stage_of(STEP_DESCENT, "to_edge"), DropObstacle(edge_x=3.0, depth=0.3)
+    still, rolling = sensors_of(), {**sensors_of(), "wheel_speed_3": 0.6, "wheel_speed_4": 0.6}
+    memory = None
+
+    def driven(t, sensors):
+        nonlocal memory
+        context = Context(s, t, 1.0, drop, memory)
+        if memory is None:
+            memory = context.memory = stage.memory(context, sensors)
+        task, nxt = stage.run(context, sensors)
+        assert nxt == Stay()
+        return {group for group, speed in task.wheels.items() if speed}
+
+    assert driven(0.0, still) == {"rear"}
+    assert driven(1.5, rolling) == {"rear"}         # the middle wheels rolled: the clock starts again
+    assert driven(1.6, still) == {"rear"}
+    assert driven(1.6 + s.descent["push_time"] - 0.1, still) == {"rear"}
+    assert driven(1.6 + s.descent["push_time"], still) == {"front", "middle", "rear"}
+    assert driven(5.0, rolling) == {"front", "middle", "rear"}   # and from then on
+    # the rear wheels over a gap (rangefinder 3 at their axle sees the pit's floor): at once
+    memory = None
+    assert driven(0.0, sensors_of(ditch_profile(0.0, 0.5, 0.5), ext_rear=EXT_MAX, x=1.0)) == {"front", "middle", "rear"}
+
+
 def test_ditch_hands_a_step_the_front_met_to_the_climb_once_the_rear_wheels_are_across():
     ditch, s = DitchObstacle(edge_x=1.0, far_x=1.5, front_extension=0.0), settings()
     wall = sensors_of(step_profile(1.55, 0.3))   # 0.15 m ahead of the front wheels

@@ -26,6 +26,8 @@ class Approach:
     wall: Watch = field(default_factory=Watch)
     floor: float = math.inf
     foot: tuple[float, float] | None = None
+    still_since: float | None = None  # to_edge: since when the middle wheels have stood still
+    pushed: bool = False              # to_edge: the rear pair alone stalled, every wheel drives from then on
 
 
 def narrowest_trench(settings: Settings, drop: DropObstacle) -> float:
@@ -97,14 +99,27 @@ def to_edge(c: Context, sensors: Sensors):
     (passive) measure the travel. On a slope (the middle module pitched beyond the level
     tolerance) the middle wheels drive too, as in nominal: the rear pair alone, carrying little
     under the counterweight, let the vehicle roll 1.1 m back down a 5 deg ramp into the stage
-    timeout (09b84e1b054a). Driven, they still measure the travel."""
+    timeout (09b84e1b054a). Driven, they still measure the travel. Every wheel drives where the
+    rear pair alone cannot move the vehicle: over a gap (rangefinder 3 sees none of the ground at
+    the rear wheels' level: a69cbd089b19, the extended rear wheels in a 0.3 m pit just crossed), or
+    once the middle wheels have stood still for push_time (2ca57dcca9b2, the front wheels on the
+    far rim of a ditch just crossed): the rear pair spun there until the stage timed out."""
     switch = approach_watch(c, sensors)
     if switch is not None:
         return None, switch
-    s, creep = c.settings, c.settings.speeds["creep"]
+    s, creep, m = c.settings, c.settings.speeds["creep"], c.memory
     sloped = abs(sensors["incl_rear_pitch"]) > s.tolerances["level"]
-    task = Task(wheels={"middle": creep, "rear": creep} if sloped else {"rear": creep}, bend=0.0,
-                bend_rate=s.speeds["lower_rate"], ext_rear=c.v.extension_max)
+    rear_over_gap = c.rear_estimate(sensors).H < s.thresholds["depression"]
+    travel = c.v.wheel_radius * 0.5 * (sensors["wheel_speed_3"] + sensors["wheel_speed_4"])
+    if abs(travel) > s.tolerances["still_speed"]:
+        m.still_since = None
+    elif m.still_since is None:
+        m.still_since = c.t
+    m.pushed = m.pushed or (m.still_since is not None and c.t - m.still_since >= s.descent["push_time"])
+    wheels = {"middle": creep, "rear": creep} if sloped else {"rear": creep}
+    if rear_over_gap or m.pushed:
+        wheels = {"front": creep, "middle": creep, "rear": creep}
+    task = Task(wheels=wheels, bend=0.0, bend_rate=s.speeds["lower_rate"], ext_rear=c.v.extension_max)
     return task, ended(c.middle_x >= c.obstacle.edge_x - s.descent["edge_gap"])
 
 
