@@ -463,6 +463,36 @@ def test_the_front_holds_where_rangefinder_2_last_saw_level_ground_before_the_de
     assert held_at(x)
 
 
+def rising_ramp_profile(x: float, slope_deg: float) -> list[tuple[float, float]]:
+    return [(-10.0, 0.0), (x, 0.0), (x + 3.0, 3.0 * math.tan(math.radians(slope_deg))), (20.0, 1.0)]
+
+
+@pytest.mark.parametrize("profile,holds", [(step_profile(1.68, 0.3), True), (step_profile(1.68, 0.03), False),
+                                           (rising_ramp_profile(1.68, 15.0), False), (step_profile(1.9, 0.3), False)],
+                         ids=["wall at the rims", "bump at the rims", "ramp up at the rims", "rims short of the wall"])
+def test_the_front_wheels_hold_at_the_wall_of_the_next_step_and_the_middle_and_rear_inch_on(profile, holds):
+    # the next step 1.5 m past the step climbed: driven on against its wall, the front wheels spun
+    # there with the rear axle 0.11 to 0.17 m short of the top (a3aeb3e3f844, df80ed2b4527)
+    s, step = settings(), StepObstacle(wall_x=0.0, height=0.25, lift=0.5)
+    stage = stage_of(STEP_CLIMB, "pull_up_rear")
+    ahead = sensors_of(profile, pitch_deg=10.0, bend_deg=-10.0, ext_front=EXT_MAX, ext_rear=EXT_MAX)
+    task, _ = stage.run(Context(s, 0.0, 0.6, step, None, {}), ahead)
+    assert (task.wheels == HELD and task.ext_front == 0.0 and task.front_anchor) == holds
+    if holds:   # held from then on
+        task, _ = stage.run(Context(s, 0.01, 0.6, step, None, {}), sensors_of(ext_front=EXT_MAX))
+        assert task.wheels == HELD
+
+
+def test_the_front_wheels_down_in_a_pit_beyond_the_step_are_not_held_at_its_far_wall():
+    # 4ff18263fdac: the front wheels down in a 0.41 m wide trench 0.6 m past the step, pitched
+    # 10 deg nose down, the beam on its far wall 0.26 m ahead: they climb it (held, the stage timed out)
+    s, step = settings(), StepObstacle(wall_x=0.0, height=0.25, lift=0.5)
+    trench = [(-10.0, 0.0), (1.0, 0.0), (1.0, -0.3), (1.65, -0.3), (1.65, 0.0), (20.0, 0.0)]
+    down = sensors_of(trench, bend_deg=-10.0, ext_front=EXT_MAX, ext_rear=EXT_MAX)
+    task, _ = stage_of(STEP_CLIMB, "pull_up_rear").run(Context(s, 0.0, 0.6, step, None, {}), down)
+    assert task.wheels["front"] == s.climb["creep"] and task.ext_front == EXT_MAX
+
+
 def test_held_at_the_edge_with_the_stroke_spent_the_rear_is_up_on_ground_and_level():
     # the odometry, adrift after a few obstacles, does not count the rear axle past the wall
     # (24275163138b: 0.07 m past it, all six wheels loaded, the next ditch's edge 1.46 m beyond the

@@ -117,6 +117,7 @@ class FrontHold:
     below_x: float | None = None     # without that: the front axle's x when it first saw below its wheels
     deep: bool = False               # it has seen the ditch
     at_edge: bool = False            # the front rims have reached the edge: held from then on
+    at_wall: bool = False            # the front rims have met the wall of the next step: held from then on
 
 
 @dataclass
@@ -169,6 +170,29 @@ def front_at_edge(c: Context, sensors: Sensors) -> bool:
         near = hold.below_x is not None and front_axle < hold.below_x + c.v.wheel_radius
     hold.at_edge = hold.deep and near
     return hold.at_edge
+
+
+def front_at_wall(c: Context, sensors: Sensors) -> bool:
+    """The front rims have met a wall beyond the step (the next step, 0.3 to 1.5 m on): rangefinder
+    2's hit, from the front wheels, within front_at_wall of their rims, higher than the ground
+    tolerance and steeper than a ramp. Driven on against it the front wheels spun there while the
+    rear, the vehicle too long for the top between the walls with the front extended, stayed short
+    of the step (a3aeb3e3f844: 1.53 m between them, the rear axle 0.11 m short; df80ed2b4527:
+    1.46 m, 0.17 m short): held, the middle and rear inch on by the front's stroke (inchworm).
+    Latched: the beam, mounted 1.25 r ahead of the front axle, no longer meets a wall nearer. Not
+    with the front wheels down in something beyond the top (the front axle below the middle one
+    by more than the ground tolerance): the wall is that pit's far side, which they climb (held
+    there, 4ff18263fdac stood until the stage timeout in a 0.41 m wide trench 0.6 m past the step)."""
+    if c.obstacle.front_hold is None:
+        c.obstacle.front_hold = FrontHold()
+    hold, th = c.obstacle.front_hold, c.settings.thresholds
+    e2 = c.world_estimate(sensors, 2)
+    down = c.front_length(sensors) * math.sin(sensors["incl_front_pitch"]) < -th["ground"]
+    if not hold.at_wall and e2.hit and not down:
+        dx, dz = hit_from_front_wheels(c.settings, sensors, e2)
+        hold.at_wall = (dx <= c.v.wheel_radius + c.settings.climb["front_at_wall"] and dz > th["ground"]
+                        and dz > math.tan(th["ramp_max"]) * max(dx - c.v.wheel_radius, 0.0))
+    return hold.at_wall
 
 
 def inchworm(c: Context, task: Task) -> Task:
@@ -269,7 +293,7 @@ def pull_up_rear(c: Context, sensors: Sensors):
     # inchworm, the rear module still retracting. Held with all wheels, the stage never ended: the
     # rear axle 0.05 to 0.1 m short of where the odometry counts it past the wall (55ede0cdec88,
     # 24275163138b: 30 s, then the emergency stop).
-    held = front_at_edge(c, sensors)
+    held = front_at_edge(c, sensors) or front_at_wall(c, sensors)
     if held:
         task = inchworm(c, task)
     # Nor is the rear beam's ground: with the rear wheels on the corner the beam meets the wall a
