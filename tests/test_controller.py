@@ -522,38 +522,6 @@ def test_the_climb_ends_with_the_rear_up_though_the_middle_wheels_are_down_in_wh
     assert run_stage(STEP_CLIMB, "pull_up_rear", step, sensors_of(pitch_deg=-20.0))[1] == Stay()
 
 
-def test_on_rising_ground_beyond_the_step_the_front_pitches_up_to_keep_the_middle_wheels_down():
-    # a ramp or the next step beyond the top: the front wheels, held level while they climbed
-    # it, lifted the middle axle 0.1 to 0.25 m above the top (7ebc56aa52bf, 22e8fc4cdcaa) and the
-    # rear, with nothing under the middle wheels, spun at the wall until the stage timeout
-    s, step = settings(), StepObstacle(wall_x=0.0, height=0.2, lift=0.5)
-
-    def front_pitch_goal(profile, pitch_deg: float) -> float:
-        sensors = sensors_of(profile, pitch_deg=pitch_deg, bend_deg=-3.0 - pitch_deg, ext_front=EXT_MAX,
-                             ext_rear=EXT_MAX)
-        task, _ = run_stage(STEP_CLIMB, "middle_over_edge", step, sensors)
-        return task.bend + math.radians(pitch_deg)
-    rise = step_profile(1.7, 0.3)
-    # 30 deg with the rear extended: the middle axle 0.4 m above the rear wheels, 0.2 m above the top
-    assert front_pitch_goal(rise, 30.0) > s.climb["front_level"] + math.radians(5.0)
-    # nothing rising ahead: held level (the rear wheels may be going down behind, 4ecc4557fdc4)
-    assert front_pitch_goal(FLAT, 30.0) == pytest.approx(s.climb["front_level"])
-    # 16 deg: the middle wheels 0.02 m above the top, within the clearance
-    assert front_pitch_goal(rise, 16.0) == pytest.approx(s.climb["front_level"])
-
-
-@pytest.mark.parametrize("first_front_pitch_deg,raised_deg", [(-3.0, 0.0), (-2.0, 0.0), (12.0, 15.0)])
-def test_the_rear_is_lifted_from_the_front_pitch_pos_4_ended_with(first_front_pitch_deg, raised_deg):
-    # pitched up over rising ground at the end of pos 4, the front stays up by as much when pos 5
-    # turns it up further; brought back to rear_lift above level it lifted the middle off the top
-    s, step = settings(), StepObstacle(wall_x=5.0, height=0.2, lift=0.5)
-    first = sensors_of(pitch_deg=20.0, bend_deg=first_front_pitch_deg - 20.0, ext_front=EXT_MAX, ext_rear=EXT_MAX)
-    now = sensors_of(pitch_deg=20.0, bend_deg=-10.0, ext_front=EXT_MAX, ext_rear=EXT_MAX)
-    task, _ = stage_of(STEP_CLIMB, "pull_up_rear").run(Context(s, 1.0, 0.0, step, None, {}, None, first), now)
-    expected = s.climb["rear_lift_pitch"] + math.radians(raised_deg) - math.radians(20.0)
-    assert task.bend == pytest.approx(expected, abs=1e-6)
-
-
 @pytest.mark.parametrize("start_pitch_deg,pitch_deg,stops", [(15.0, 2.0, False), (15.0, -9.0, True),
                                                              (-9.0, -15.0, False), (-9.0, -18.0, True)])
 def test_the_middle_module_going_nose_down_over_the_edge_is_an_emergency_stop(start_pitch_deg, pitch_deg, stops):

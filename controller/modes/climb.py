@@ -123,7 +123,6 @@ class FrontHold:
 @dataclass
 class OverEdge:
     start_pitch: float               # the middle module's pitch when the stage began, if nose down
-    rising: bool = False             # rangefinder 2 has seen the ground rise ahead of the front wheels
 
 
 def front_at_edge(c: Context, sensors: Sensors) -> bool:
@@ -204,32 +203,6 @@ def inchworm(c: Context, task: Task) -> Task:
     return task
 
 
-def front_over_top_pitch(c: Context, sensors: Sensors) -> float:
-    """Pos 4: the front module's pitch that keeps the middle wheels just above the top. Level
-    (front_level) unless the front wheels climb something rising beyond the step (a ramp or the
-    next step 0.3 to 1.5 m on): held level there, they lifted the middle axle with them, the middle
-    wheels rose 0.1 to 0.25 m above the top (pitched 21 to 34 deg, the rear wheels still below: 22e8fc4cdcaa,
-    7ebc56aa52bf) and the rear, with nothing under the middle to pull it up against, spun at the wall
-    until the stage timeout. With the rear wheels below, the middle axle stands the rear module's
-    reach times the sine of its pitch above them; the excess over the step height and the
-    clearance is taken out by pitching the front up by as much (the front wheels stay where they
-    are, the middle axle goes down about them)."""
-    cl = c.settings.climb
-    excess = c.rear_length(sensors) * math.sin(sensors["incl_rear_pitch"]) - c.obstacle.height - cl["middle_clearance"]
-    e2 = c.world_estimate(sensors, 2)
-    # Only with rising ground ahead of the front wheels (rangefinder 2): the middle module pitches
-    # up too where the rear wheels go down (4ecc4557fdc4: out of a ditch, the rear wheels dropping
-    # over its near edge; the front, pitched up there, stood the vehicle on its front and rear wheels).
-    # Latched: on a ramp the beam's hit ahead of the front wheels rises less above them the further
-    # they are up it (22e8fc4cdcaa: a 13 deg ramp, 0.08 m at first, 0.04 m half way up).
-    m = c.memory
-    m.rising = m.rising or (e2.hit and hit_from_front_wheels(c.settings, sensors, e2)[1] > c.settings.thresholds["ground"])
-    if excess <= 0.0 or not m.rising:
-        return cl["front_level"]
-    lowered = math.sin(sensors["incl_front_pitch"]) + excess / c.front_length(sensors)
-    return max(cl["front_level"], math.asin(min(1.0, lowered)))
-
-
 def middle_over_edge(c: Context, sensors: Sensors):
     """Pos 4: rear and front wheels drive, the bend keeps the front module level (so the middle
     wheels ride just above the top), until the middle axle is past the edge. The middle module
@@ -240,24 +213,13 @@ def middle_over_edge(c: Context, sensors: Sensors):
     o, cl, emax = c.obstacle, c.settings.climb, c.v.extension_max
     if sensors["incl_rear_pitch"] < c.memory.start_pitch - cl["middle_drop_pitch"]:
         return None, EMERGENCY
-    bend = front_over_top_pitch(c, sensors) - sensors["incl_rear_pitch"]
+    bend = cl["front_level"] - sensors["incl_rear_pitch"]
     creep = cl["creep"]
     task = Task(wheels={"front": creep, "rear": creep}, bend=bend, bend_rate=cl["land_rate"],
                 ext_front=emax, ext_rear=emax)
     if front_at_edge(c, sensors):
         task = inchworm(c, task)
     return task, ended(c.middle_x >= o.wall_x + cl["middle_past_edge"])
-
-
-def rear_lift_front_pitch(c: Context, sensors: Sensors) -> float:
-    """Pos 5: the front module's pitch whose reaction lifts the rear: rear_lift above level, and
-    above the pitch pos 4 ended with where the front wheels stood on rising ground (a ramp or the
-    next step beyond the top: front_over_top_pitch). Brought back to rear_lift there, the front
-    lifted the middle axle off the top again (7ebc56aa52bf: the middle module from 19 to 35 deg,
-    the rear wheels spinning at the wall until the stage timeout)."""
-    cl, tol = c.settings.climb, c.settings.tolerances
-    raised = (c.start if c.start is not None else sensors)["incl_front_pitch"] - cl["front_level"]
-    return cl["rear_lift_pitch"] + (raised if raised > tol["angle"] else 0.0)
 
 
 def pull_up_rear(c: Context, sensors: Sensors):
@@ -284,7 +246,7 @@ def pull_up_rear(c: Context, sensors: Sensors):
     level = min(tol["level"], cl["rear_up_level_fraction"] * below)
     middle_level = sensors["incl_rear_pitch"] <= level
     rear_over_top = middle_level and H3 >= -2 * th["ground"]
-    bend = None if rear_over_top else rear_lift_front_pitch(c, sensors) - max(sensors["incl_rear_pitch"], 0.0)
+    bend = None if rear_over_top else cl["rear_lift_pitch"] - max(sensors["incl_rear_pitch"], 0.0)
     task = Task(wheels={"front": creep, "middle": creep, "rear": creep}, bend=bend,
                 bend_rate=cl["land_rate"], ext_front=c.v.extension_max, ext_rear=0.0, front_anchor=False,
                 extension_rate=cl["extension_rate"], rear_carried=True)
