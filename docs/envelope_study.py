@@ -244,7 +244,7 @@ def descent_stages(rig: Rig, edge: float, depth: float) -> list[Stage]:
     retracted and level up to the edge; the front lowered with the bend and extended onto the lower
     ground; the middle carried over the edge hanging and lowered by bending back; the rear rolled
     off with a soft (passive) bend."""
-    r, w = rig.r, CRUISE / rig.r
+    w = CRUISE / rig.r
     down = moving("bend_angle", math.radians(-85), 0.2, rig)
     up = moving("bend_angle", math.radians(85), 0.12, rig)
     held = lambda o, e: e["bend_angle"]  # noqa: E731
@@ -262,8 +262,16 @@ def descent_stages(rig: Rig, edge: float, depth: float) -> list[Stage]:
         Stage("lower the middle", lambda o, e: Targets(bend=up(o, e), ext_front=0.2, ext_rear=0.2,
                                                         wheels=(None, None, 0.0)),
               lambda o, e: loaded(o, 1), 15.0),
+    ] + rear_off_stages(rig, edge)
+
+
+def rear_off_stages(rig: Rig, edge: float) -> list[Stage]:
+    """The descent's end, the front on the lower ground: the rear rolled off the edge with a passive
+    bend, then the frame straightened and retracted on all three axles."""
+    w = CRUISE / rig.r
+    return [
         Stage("roll the rear off", lambda o, e: Targets(bend=None, ext_front=0.2, ext_rear=0.0, wheels=(w, w, w)),
-              lambda o, e: o["x_rear"] >= edge + r and loaded(o, 2), 30.0),
+              lambda o, e: o["x_rear"] >= edge + rig.r and loaded(o, 2), 30.0),
         Stage("level out", lambda o, e: Targets(bend=moving("bend_angle", 0.0, 0.3, rig)(o, e), ext_front=0.0,
                                                  ext_rear=0.0, wheels=(0.0, 0.0, 0.0)),
               lambda o, e: abs(o["bend_angle"]) < 0.03 and all(loaded(o, a) for a in range(3)), 15.0),
@@ -429,12 +437,7 @@ def step_then_drop_stages(rig: Rig, wall: float, height: float, edge: float, dep
         Stage("lower the middle", lambda o, e: Targets(bend=moving("bend_angle", math.radians(85), 0.12, rig)(o, e),
                                                         ext_front=0.2, ext_rear=0.0, wheels=(None, None, 0.0)),
               lambda o, e: loaded(o, 1), 15.0),
-        Stage("roll the rear off", lambda o, e: Targets(bend=None, ext_front=0.2, ext_rear=0.0, wheels=(w, w, w)),
-              lambda o, e: o["x_rear"] >= edge + r and loaded(o, 2), 30.0),
-        Stage("level out", lambda o, e: Targets(bend=moving("bend_angle", 0.0, 0.3, rig)(o, e), ext_front=0.0,
-                                                 ext_rear=0.0, wheels=(0.0, 0.0, 0.0)),
-              lambda o, e: abs(o["bend_angle"]) < 0.03 and all(loaded(o, a) for a in range(3)), 15.0),
-    ]
+    ] + rear_off_stages(rig, edge)
     stages = head + (rear_up_first + front_down if rear_first else front_down + rear_up) + tail
     guards = {"carry the middle over": front_on_top, "set the middle down": front_on_top}
     guards.update({stage.name: front_on_top for stage in rear_up_first})
@@ -504,7 +507,6 @@ def two_steps_stages(rig: Rig, wall: float, height: float, wall2: float, height2
     step; the rear lifted onto the first step (the middle wheels held); then climb_stages's second
     half on the second step."""
     r, w = rig.r, CRUISE / rig.r
-    corner = r * math.sin(math.atan(rig.friction))
     first = step_then_drop_stages(rig, wall, height, wall2 - r - 0.01, 0.0)
     drop = {stage.name: stage for stage in first}
     names = [stage.name for stage in first]
