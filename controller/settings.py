@@ -127,6 +127,8 @@ def _validate(table: Mapping[str, Any], source: str | Path) -> None:
     check_range(table["ditch"]["slope_deg"], 0.0, 90.0, source, "ditch.slope_deg")
     check_range(table["climb"]["inchworm_rate"], 1e-6, None, source, "climb.inchworm_rate")
     check_range(table["climb"]["front_at_wall_r"], 0.0, None, source, "climb.front_at_wall_r")
+    check_range(table["climb"]["lift_stall_deg"], 1e-6, 90.0, source, "climb.lift_stall_deg")
+    check_range(table["climb"]["lift_stall_follow"], 0.0, 1.0, source, "climb.lift_stall_follow")
     for key, value in table["speeds"].items():
         check_range(value, 1e-6, None, source, f"speeds.{key}")
 

@@ -12,7 +12,7 @@ import pytest
 from controller import Controller, load_settings
 from controller.estimates import estimate, estimates
 from controller.modes import STAGES, descent
-from controller.modes.climb import FrontHold, Landing
+from controller.modes.climb import FrontHold, Landing, Lift
 from controller.modes.ditch import RearAcross
 from controller.modes.selection import Selection, classify, drivable_ahead, select
 from controller.stage import (DITCH_CROSSING, EMERGENCY_STOP, NOMINAL, STEP_CLIMB, STEP_DESCENT, Context,
@@ -392,6 +392,16 @@ def sensors_of(profile=FLAT, pitch_deg=0.0, bend_deg=0.0, ext_front=0.0, ext_rea
     vehicle.bend = math.radians(bend_deg)
     vehicle.ext.update(front=ext_front, rear=ext_rear)
     return vehicle.sensors()
+
+
+@pytest.mark.parametrize("pitch_deg,expected", [(-14.0, Stay()), (-39.0, Switch(EMERGENCY_STOP))])
+def test_a_lift_whose_bend_turns_the_middle_instead_of_the_front_is_an_emergency_stop(pitch_deg, expected):
+    # 1094296642: the lift began 14 deg nose down, straight, the front wheels in a pit before the
+    # wall; the bend rose 25 deg. Lifting, the front module pitches up with it (-14 -> 11 deg);
+    # here its wheels stayed down and the middle module turned over them (on to 78 deg)
+    lift = Lift(start_bend=0.0, start_front_pitch=math.radians(-14.0))
+    raised = sensors_of(step_profile(1.1, 0.25), pitch_deg=pitch_deg, bend_deg=25.0, ext_rear=EXT_MAX)
+    assert run_stage(STEP_CLIMB, "lift_front", StepObstacle(wall_x=1.1), raised, memory=lift)[1] == expected
 
 
 @pytest.mark.parametrize("start_pitch_deg,expected", [(0.0, Switch(EMERGENCY_STOP)), (-14.0, NextStage())])

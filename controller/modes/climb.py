@@ -25,6 +25,8 @@ class Lift:
     height: float = 0.0              # the highest wall point the beams have met [m]
     goal: float | None = None        # the front module's pitch that clears it, once the top is seen
     bend: float | None = None        # that pitch as a bend angle, frozen when first known
+    start_bend: float = 0.0          # the bend and the front module's pitch when the lift began
+    start_front_pitch: float = 0.0
 
 
 def lift_memory(c: Context, sensors: Sensors) -> Lift:
@@ -43,7 +45,8 @@ def lift_memory(c: Context, sensors: Sensors) -> Lift:
         # tipping-back check counts from that slope (db82c78a29d5, 31ace835795f: a step 0.2-0.3 m
         # past a 13-14 deg ramp's top, the lift began at 10.5 deg and stopped at once).
         on_slope = o.start_pitch is not None and 0.0 < pitch <= o.start_pitch + c.settings.climb["slope_rise"]
-        return Lift(slope=pitch if on_slope else 0.0)
+        return Lift(slope=pitch if on_slope else 0.0, start_bend=sensors["bend_angle"],
+                    start_front_pitch=sensors["incl_front_pitch"])
     return Lift(rear_first=StepObstacle(wall_x=c.middle_x - c.v.wheel_radius,
                                         height=c.rear_length(sensors) * math.sin(pitch)))
 
@@ -82,6 +85,11 @@ def lift_front(c: Context, sensors: Sensors):
             m.goal = math.asin(lift)   # the front module's pitch, in the world's vertical
     if m.height > th["stop_height"] or sensors["incl_rear_pitch"] - m.slope > cl["tip_pitch"]:
         return None, EMERGENCY          # too high to climb, or the vehicle starts tipping back
+    raised = sensors["bend_angle"] - m.start_bend
+    if raised > cl["lift_stall"] and sensors["incl_front_pitch"] - m.start_front_pitch < cl["lift_stall_follow"] * raised:
+        # the front wheels stay down and the bend turns the middle module over them: begun 14 deg
+        # nose down with the front wheels in a pit, the middle pitched on to 78 deg (1094296642)
+        return None, EMERGENCY
     if m.goal is not None and m.bend is None:
         # Frozen once: a goal that kept following the middle module's pitch would, through the
         # bend's reaction, tilt the middle further (a runaway when the rear loses its support).
