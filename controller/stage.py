@@ -97,6 +97,15 @@ class Context:
     def rear_estimate(self, sensors: Sensors) -> Estimate:
         return rear_estimate(self.v, sensors)
 
+    def rear_over_gap(self, sensors: Sensors) -> bool:
+        """Rangefinder 3 sees no ground at the rear wheels' level (below the depression threshold):
+        they hang over a gap, or behind an edge the vehicle stands on."""
+        return self.rear_estimate(sensors).H < self.settings.thresholds["depression"]
+
+    def first(self, sensors: Sensors) -> Sensors:
+        """The sensors of the stage's first period (`sensors` on that period itself)."""
+        return self.start if self.start is not None else sensors
+
     def rear_world_estimate(self, sensors: Sensors) -> Estimate:
         return rear_world_estimate(self.v, sensors)
 
@@ -166,8 +175,7 @@ def held_front_bend(c: Context, sensors: Sensors, level: float) -> float:
     it rose with the tip (699cc57fb002, 14 deg back, reaching over the ditch just crossed)."""
     if sensors["incl_rear_pitch"] >= -c.settings.tolerances["level"]:
         return level
-    first = c.start if c.start is not None else sensors
-    return min(level, first["bend_angle"])
+    return min(level, c.first(sensors)["bend_angle"])
 
 
 def counterweight(c: Context, sensors: Sensors) -> tuple[Task, Next]:
@@ -190,8 +198,7 @@ def front_level_bend(c: Context, sensors: Sensors) -> float:
     ditch's counterweight). The held counterweight keeps the pitch now: on a 10 deg ramp its front,
     levelled less from the first pitch, stood 5 deg nose up when a stop came, and the stop moved
     5.06 cm instead of 4.59 (the limit is 5)."""
-    first = c.start if c.start is not None else sensors
-    return -first["incl_rear_pitch"]
+    return -c.first(sensors)["incl_rear_pitch"]
 
 
 def counterweight_rolling_forward(c: Context, sensors: Sensors, speed: float = 0.0) -> tuple[Task, Next]:

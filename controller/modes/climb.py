@@ -79,14 +79,15 @@ def lift_front(c: Context, sensors: Sensors):
                 # wheels have rolled up in nominal, or the wheels sagging into a narrow gap (dense
                 # courses: 0.06-0.08 m steps under the front wheels pitched the middle 4-5.5 deg,
                 # beyond the level tolerance, and stopped the climb: 3d2f29ae16e0, c53a0205c682).
-                below = (c.v.axle_spacing + sensors["ext_rear"]) * math.sin(sensors["incl_rear_pitch"])
+                below = c.rear_length(sensors) * math.sin(sensors["incl_rear_pitch"])
                 return None, Switch(NOMINAL) if below <= cl["nominal_step"] else EMERGENCY
             lift = min(1.0, (m.height + cl["lift_clearance"]) / c.front_length(sensors))
             m.goal = math.asin(lift)   # the front module's pitch, in the world's vertical
     if m.height > th["stop_height"] or sensors["incl_rear_pitch"] - m.slope > cl["tip_pitch"]:
         return None, EMERGENCY          # too high to climb, or the vehicle starts tipping back
     raised = sensors["bend_angle"] - m.start_bend
-    if raised > cl["lift_stall"] and sensors["incl_front_pitch"] - m.start_front_pitch < cl["lift_stall_follow"] * raised:
+    followed = sensors["incl_front_pitch"] - m.start_front_pitch
+    if raised > cl["lift_stall"] and followed < cl["lift_stall_follow"] * raised:
         # the front wheels stay down and the bend turns the middle module over them: begun 14 deg
         # nose down with the front wheels in a pit, the middle pitched on to 78 deg (1094296642)
         return None, EMERGENCY

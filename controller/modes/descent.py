@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ..drives import Task
+from ..drives import Task, wheel_group_speed
 from ..settings import Settings
 from ..stage import (BRAKED, DITCH_CROSSING, EMERGENCY, STEP_CLIMB, Context, DitchObstacle, DropObstacle, Sensors, Stage,
                      StepObstacle, Switch, Watch, counterweight_rolling_forward, ended, watched)
@@ -109,15 +109,14 @@ def to_edge(c: Context, sensors: Sensors):
         return None, switch
     s, creep, m = c.settings, c.settings.speeds["creep"], c.memory
     sloped = abs(sensors["incl_rear_pitch"]) > s.tolerances["level"]
-    rear_over_gap = c.rear_estimate(sensors).H < s.thresholds["depression"]
-    travel = c.v.wheel_radius * 0.5 * (sensors["wheel_speed_3"] + sensors["wheel_speed_4"])
-    if abs(travel) > s.tolerances["still_speed"]:
+    middle_speed = wheel_group_speed(sensors, "middle") * c.v.wheel_radius
+    if abs(middle_speed) > s.tolerances["still_speed"]:
         m.still_since = None
     elif m.still_since is None:
         m.still_since = c.t
     m.pushed = m.pushed or (m.still_since is not None and c.t - m.still_since >= s.descent["push_time"])
     wheels = {"middle": creep, "rear": creep} if sloped else {"rear": creep}
-    if rear_over_gap or m.pushed:
+    if c.rear_over_gap(sensors) or m.pushed:
         wheels = {"front": creep, "middle": creep, "rear": creep}
     task = Task(wheels=wheels, bend=0.0, bend_rate=s.speeds["lower_rate"], ext_rear=c.v.extension_max)
     return task, ended(c.middle_x >= c.obstacle.edge_x - s.descent["edge_gap"])

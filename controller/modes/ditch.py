@@ -18,7 +18,7 @@ def ditch_counterweight(c: Context, sensors: Sensors):
     leaves room for it, the rear wheels hold where they stand and the front and middle wheels roll
     forward by the extension's rate; closer to the edge, every wheel holds (counterweight).
     Both hold the front module as the shared counterweights do (stage.held_front_bend: level,
-    straight when pitched nose down)."""
+    pitched nose down no further up than the bend the stage began with)."""
     v, s = c.v, c.settings
     room = c.obstacle.edge_x - s.ditch["edge_gap"] - c.middle_x
     held = counterweight if room < v.extension_max - sensors["ext_rear"] else counterweight_rolling_forward
@@ -38,8 +38,7 @@ def to_edge(c: Context, sensors: Sensors):
     measured short: 5e17cc56f979 stopped 0.13 m past the edge instead of 0.02 m before it)."""
     s, creep = c.settings, c.settings.speeds["creep"]
     sloped = sensors["incl_rear_pitch"] > s.ditch["slope"]
-    rear_over_gap = c.rear_estimate(sensors).H < s.thresholds["depression"]
-    wheels = {"front": creep, "middle": creep, "rear": creep} if sloped or rear_over_gap else {"rear": creep}
+    wheels = {"front": creep, "middle": creep, "rear": creep} if sloped or c.rear_over_gap(sensors) else {"rear": creep}
     task = Task(wheels=wheels, bend=0.0, bend_rate=s.speeds["lower_rate"], ext_rear=c.v.extension_max)
     return task, ended(c.middle_x >= c.obstacle.edge_x - s.ditch["edge_gap"])
 

@@ -74,9 +74,8 @@ def retraction(c: Context, sensors: Sensors) -> Retraction:
     nose (dbb662335847, the middle wheels at a 0.48 m drop's edge, the rear over a ditch). The rear
     extension is then kept."""
     nose_down = sensors["incl_rear_pitch"] < -c.settings.tolerances["level"]
-    rear_hangs = c.rear_estimate(sensors).H < c.settings.thresholds["depression"]
     return Retraction(front=sensors["ext_front"] if nose_down else 0.0,
-                      rear=sensors["ext_rear"] if rear_hangs else 0.0)
+                      rear=sensors["ext_rear"] if c.rear_over_gap(sensors) else 0.0)
 
 
 def retract(c: Context, sensors: Sensors):
@@ -92,7 +91,8 @@ def retract(c: Context, sensors: Sensors):
     rest_bend_gain (0.3) the loop keeps 51 deg there and 26 deg on the free front module; the
     load the integral holds is kept through the change."""
     return (Task(wheels=dict(HELD), wheels_from_measured=True, bend=0.0, bend_rate=c.settings.speeds["land_rate"],
-                 bend_gain=c.settings.emergency["rest_bend_gain"], bend_load_kept=True, ext_front=c.memory.front, ext_rear=c.memory.rear), STAY)
+                 bend_gain=c.settings.emergency["rest_bend_gain"], bend_load_kept=True,
+                 ext_front=c.memory.front, ext_rear=c.memory.rear), STAY)
 
 
 STAGES = (
